@@ -57,11 +57,12 @@ softpick_part(config DEPS softpick::vision)
 # Where `softpick` looks for config/sim.yaml when run outside the source tree.
 target_compile_definitions(softpick_config PRIVATE SOFTPICK_SOURCE_DIR_FOR_DEFAULTS="${CMAKE_CURRENT_SOURCE_DIR}")
 softpick_part(calib DEPS softpick::vision)
+softpick_part(camera DEPS softpick::config)
 softpick_part(arm DEPS softpick::config PkgConfig::MODBUS)
 softpick_part(gripper DEPS softpick::config PkgConfig::GPIOD)
 softpick_part(monitor DEPS softpick::calib)
-softpick_part(sim DEPS softpick::arm softpick::gripper softpick::calib)
-softpick_part(cell DEPS softpick::arm softpick::gripper softpick::calib softpick::monitor softpick::sim)
+softpick_part(sim DEPS softpick::arm softpick::gripper softpick::calib softpick::camera)
+softpick_part(cell DEPS softpick::arm softpick::gripper softpick::calib softpick::camera softpick::monitor softpick::sim)
 
 # Everything, for the programs and the tests.
 add_library(softpick_all INTERFACE)

@@ -58,3 +58,39 @@ back_projection:
 
 # Where the arm holds the camera over the belt: [x y z rx ry rz] (m, axis-angle rad).
 look_pose: [0.0, -0.40, 0.45, 3.14159265, 0.0, 0.0]
+
+# The simulated cell this config runs against (arm.link: sim).
+sim:
+  scene: scenes/static_table.yaml
+  camera_max_fps: 30
+
+# The picking loop. Flange poses unless named TCP; the tool length is the TCP offset.
+picking:
+  tool_length_m: 0.12
+  approach_height_m: 0.08
+  grasp_offset_m: 0.0
+  lift_height_m: 0.12
+  bin_pose: [0.30, 0.05, 0.30, 3.14159265, 0.0, 0.0]
+  speed_m_s: 0.5
+  acceleration_m_s2: 2.0
+  descent_speed_m_s: 0.25
+  servo_speed_m_s: 0.6
+  min_diameter_mm: 40
+  max_diameter_mm: 88
+  grasp_table:              # [max measured diameter mm, inflate s before the lift]
+    - [60, 0.20]
+    - [200, 0.17]
+  vent_s: 0.12
+  frame_timeout_s: 1.0
+  max_frame_age_s: 0.25
+  no_fruit_wait_s: 0.1
+  command_timeout_s: 10.0
+  max_recoveries: 5
+  window_min_x_m: -0.35
+  window_max_x_m: 0.35
+  tracking:
+    process_noise_m_s2: 0.05
+    measurement_noise_m: 0.0015
+    gate_m: 0.03
+    min_hits: 2
+    max_missed_frames: 8

@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <limits>
+
 #include "softpick/config/yaml_reader.hpp"
 #include "softpick/core/errors.hpp"
 
@@ -119,7 +121,80 @@ FixedHeightModel read_back_projection(const YamlMap& m) {
   return b;
 }
 
+SimConfig read_sim(const YamlMap& m) {
+  SimConfig s;
+  if (m.has("scene")) s.scene_file = m.path("scene");
+  if (m.has("seed")) s.seed = static_cast<std::uint32_t>(m.integer("seed", 0, std::numeric_limits<int>::max()));
+  s.camera_max_fps = m.number_or("camera_max_fps", s.camera_max_fps, 0.1, 1000);
+  m.finish();
+  return s;
+}
+
+TrackingConfig read_tracking(const YamlMap& m) {
+  TrackingConfig t;
+  t.process_noise_m_s2 = m.number_or("process_noise_m_s2", t.process_noise_m_s2, 1e-6, 100);
+  t.measurement_noise_m = m.number_or("measurement_noise_m", t.measurement_noise_m, 1e-6, 1);
+  t.initial_speed_sigma_m_s = m.number_or("initial_speed_sigma_m_s", t.initial_speed_sigma_m_s, 1e-6, 10);
+  t.gate_m = m.number_or("gate_m", t.gate_m, 1e-4, 1);
+  t.min_hits = m.integer_or("min_hits", t.min_hits, 1, 100);
+  t.max_missed_frames = m.integer_or("max_missed_frames", t.max_missed_frames, 1, 1000);
+  t.belt_velocity_prior_m_s = m.fixed_numbers_or<2>("belt_velocity_prior_m_s", t.belt_velocity_prior_m_s);
+  m.finish();
+  return t;
+}
+
+PickingConfig read_picking(const YamlMap& m) {
+  PickingConfig p;
+  p.tool_length_m = m.number_or("tool_length_m", p.tool_length_m, 0.0, 1.0);
+  p.approach_height_m = m.number_or("approach_height_m", p.approach_height_m, 0.01, 0.5);
+  p.grasp_offset_m = m.number_or("grasp_offset_m", p.grasp_offset_m, -0.05, 0.05);
+  p.lift_height_m = m.number_or("lift_height_m", p.lift_height_m, 0.01, 0.5);
+  p.bin_pose = m.fixed_numbers_or<6>("bin_pose", p.bin_pose);
+  p.speed_m_s = m.number_or("speed_m_s", p.speed_m_s, 0.001, 3.0);
+  p.acceleration_m_s2 = m.number_or("acceleration_m_s2", p.acceleration_m_s2, 0.01, 15.0);
+  p.descent_speed_m_s = m.number_or("descent_speed_m_s", p.descent_speed_m_s, 0.001, 3.0);
+  p.servo_speed_m_s = m.number_or("servo_speed_m_s", p.servo_speed_m_s, 0.001, 3.0);
+  p.min_diameter_mm = m.number_or("min_diameter_mm", p.min_diameter_mm, 1, 1000);
+  p.max_diameter_mm = m.number_or("max_diameter_mm", p.max_diameter_mm, 1, 1000);
+  if (p.max_diameter_mm <= p.min_diameter_mm)
+    m.fail("max_diameter_mm", fmt::format("must exceed min_diameter_mm ({} mm), got {} mm", p.min_diameter_mm,
+                                          p.max_diameter_mm));
+  if (m.has("grasp_table")) {
+    p.grasp_table.clear();
+    double last = 0;
+    for (const auto& row : m.number_rows("grasp_table", 2)) {
+      if (row[0] <= last)
+        m.fail("grasp_table", fmt::format("rows [max_diameter_mm, inflate_s] must have increasing diameters; "
+                                          "{} mm follows {} mm", row[0], last));
+      if (!(row[1] > 0 && row[1] <= 5))
+        m.fail("grasp_table", fmt::format("inflate_s must be in (0, 5] s, got {} s (row for {} mm)", row[1], row[0]));
+      p.grasp_table.push_back({row[0], row[1]});
+      last = row[0];
+    }
+  }
+  p.vent_s = m.number_or("vent_s", p.vent_s, 0.0, 5.0);
+  p.frame_timeout_s = m.number_or("frame_timeout_s", p.frame_timeout_s, 0.01, 60);
+  p.max_frame_age_s = m.number_or("max_frame_age_s", p.max_frame_age_s, 0.001, 60);
+  p.no_fruit_wait_s = m.number_or("no_fruit_wait_s", p.no_fruit_wait_s, 0.0, 60);
+  p.command_timeout_s = m.number_or("command_timeout_s", p.command_timeout_s, 0.1, 600);
+  p.max_recoveries = m.integer_or("max_recoveries", p.max_recoveries, 0, 1000);
+  p.tracking = read_tracking(m.map_or_empty("tracking"));
+  p.window_min_x_m = m.number_or("window_min_x_m", p.window_min_x_m, -5, 5);
+  p.window_max_x_m = m.number_or("window_max_x_m", p.window_max_x_m, -5, 5);
+  if (p.window_max_x_m <= p.window_min_x_m)
+    m.fail("window_max_x_m", fmt::format("must exceed window_min_x_m ({} m), got {} m", p.window_min_x_m,
+                                         p.window_max_x_m));
+  m.finish();
+  return p;
+}
+
 }  // namespace
+
+const GraspTableRow& PickingConfig::grasp_for(double diameter_mm) const {
+  for (const auto& row : grasp_table)
+    if (diameter_mm <= row.max_diameter_mm) return row;
+  return grasp_table.back();
+}
 
 CellConfig load_cell_config(const std::filesystem::path& path) {
   const YamlMap root = YamlMap::load_file(path, YamlFileKind::config);
@@ -132,6 +207,8 @@ CellConfig load_cell_config(const std::filesystem::path& path) {
   c.vision = read_vision(root.map_or_empty("vision"));
   c.back_projection = read_back_projection(root.map("back_projection"));
   c.look_pose = root.fixed_numbers<6>("look_pose");
+  c.picking = read_picking(root.map_or_empty("picking"));
+  c.sim = read_sim(root.map_or_empty("sim"));  // used only with arm.link: sim
   root.finish();
   return c;
 }
@@ -146,6 +223,10 @@ std::filesystem::path default_config_path() {
 #else
   return std::filesystem::path("config") / "sim.yaml";
 #endif
+}
+
+std::filesystem::path default_scene_path() {
+  return default_config_path().parent_path() / "scenes" / "static_table.yaml";
 }
 
 std::string to_string(ArmLink link) {

@@ -193,6 +193,27 @@ std::vector<double> YamlMap::numbers(const std::string& key, std::size_t count) 
   return out;
 }
 
+std::vector<std::vector<double>> YamlMap::number_rows(const std::string& key, std::size_t columns) const {
+  const YAML::Node n = get(key);
+  if (!n.IsSequence() || n.size() == 0)
+    fail(key, fmt::format("expected a non-empty list of rows of {} numbers, got {}", columns, describe(n)));
+  std::vector<std::vector<double>> rows;
+  for (std::size_t r = 0; r < n.size(); ++r) {
+    const YAML::Node row = n[r];
+    if (!row.IsSequence() || row.size() != columns)
+      fail(key, fmt::format("row {}: expected a list of {} numbers, got {}", r, columns, describe(row)));
+    std::vector<double> out(columns);
+    for (std::size_t i = 0; i < columns; ++i) {
+      double v = 0;
+      if (!row[i].IsScalar() || !parse_double(row[i].Scalar(), v) || !std::isfinite(v))
+        fail(key, fmt::format("row {}, element {}: expected a finite number, got {}", r, i, describe(row[i])));
+      out[i] = v;
+    }
+    rows.push_back(std::move(out));
+  }
+  return rows;
+}
+
 YamlMap YamlMap::map(const std::string& key) const {
   const YAML::Node n = get(key);
   if (!n.IsMap()) fail(key, fmt::format("expected a map, got {}", describe(n)));

@@ -47,6 +47,8 @@ class YamlMap {
   /// A path; relative paths resolve against the folder of the file being read.
   std::filesystem::path path(const std::string& key) const;
   std::vector<double> numbers(const std::string& key, std::size_t count) const;
+  /// A table: a non-empty list of rows, each a list of `columns` finite numbers.
+  std::vector<std::vector<double>> number_rows(const std::string& key, std::size_t columns) const;
   template <std::size_t N>
   std::array<double, N> fixed_numbers(const std::string& key) const {
     const auto v = numbers(key, N);

@@ -1,0 +1,46 @@
+#pragma once
+// The pick log: one JSON object per line per grasp attempt — time, fruit (track)
+// id, pixel, base-frame estimate, the plan, the outcome and the time spent in
+// each state. Each line is written whole, flushed and synced to disk before
+// append() returns, so a crash loses nothing already logged.
+#include <Eigen/Core>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+
+#include "softpick/cell/grasp_planner.hpp"
+
+namespace softpick {
+
+struct PickRecord {
+  double robot_time_s = 0;             ///< when the attempt ended
+  std::string wall_time;               ///< ISO 8601 UTC
+  int fruit_id = 0;                    ///< track id
+  Eigen::Vector2d pixel{0, 0};         ///< last detection's centroid
+  Eigen::Vector3d estimate_m{0, 0, 0}; ///< base-frame estimate at plan time
+  std::optional<GraspPlan> plan;
+  std::string outcome;                 ///< "grasped", "verified_missed", "aborted", "fault: …"
+  std::map<std::string, double> state_s;  ///< seconds spent per state during this attempt
+};
+
+class PickLog {
+ public:
+  /// Opens (appends to) the file, creating its folder. Throws Error naming the path.
+  explicit PickLog(const std::filesystem::path& path);
+  ~PickLog();
+  PickLog(const PickLog&) = delete;
+  PickLog& operator=(const PickLog&) = delete;
+  /// Writes one line and syncs it. Throws Error naming the path when the write fails.
+  void append(const PickRecord& record);
+  const std::filesystem::path& path() const noexcept { return path_; }
+  /// The JSON line for a record (no newline).
+  static std::string to_json_line(const PickRecord& record);
+
+ private:
+  std::filesystem::path path_;
+  std::FILE* file_ = nullptr;
+};
+
+}  // namespace softpick
