@@ -1,12 +1,20 @@
 #include "softpick/cell/hardware.hpp"
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "softpick/arm/links.hpp"
+#include "softpick/core/errors.hpp"
 #include "softpick/gripper/make_valve.hpp"
-#include "softpick/sim/sim_controller.hpp"
+#include "softpick/sim/scene.hpp"
+#include "softpick/sim/sim_cell.hpp"
 
 namespace softpick {
+namespace {
+
+std::unique_ptr<Camera> make_real_camera(const CameraConfig& camera, const PoseHistory& history);
+
+}  // namespace
 
 CellHardware::~CellHardware() = default;
 
@@ -20,24 +28,57 @@ std::unique_ptr<CellHardware> CellHardware::create(const CellConfig& config, con
   if (o.link) arm.link = *o.link;
   if (arm.link == ArmLink::sim) arm.link = ArmLink::rtde;  // the simulated cell is driven over RTDE by default
   if (in_process_sim) {
-    sim::SimControllerOptions so;
-    so.bind_host = "127.0.0.1";
-    so.rtde_port = config.arm.rtde_port;
-    so.modbus_port = config.arm.modbus_port;
-    so.script_port = config.arm.script_port;
-    so.initial_flange_pose = config.look_pose;
-    hw->sim_ = std::make_unique<sim::SimController>(so);
-    host = hw->sim_->host();
-    rtde_port = hw->sim_->rtde_port();
-    modbus_port = hw->sim_->modbus_port();
-    script_port = hw->sim_->script_port();
-    spdlog::debug("simulated cell: rtde {}:{}, modbus {}:{}, program {}:{}", host, rtde_port, host, modbus_port, host,
-                  script_port);
+    const auto scene_file = config.sim.scene_file.empty() ? default_scene_path() : config.sim.scene_file;
+    sim::SimCellOptions so;
+    so.controller.bind_host = "127.0.0.1";
+    so.controller.rtde_port = config.arm.rtde_port;
+    so.controller.modbus_port = config.arm.modbus_port;
+    so.controller.script_port = config.arm.script_port;
+    so.controller.initial_flange_pose = config.look_pose;
+    so.seed = config.sim.seed;
+    so.camera_max_fps = config.sim.camera_max_fps;
+    hw->sim_ = std::make_unique<sim::SimCell>(sim::load_scene(scene_file), so);
+    auto& c = hw->sim_->controller();
+    host = c.host();
+    rtde_port = c.rtde_port();
+    modbus_port = c.modbus_port();
+    script_port = c.script_port();
+    spdlog::info("simulated cell '{}' (seed {}): rtde {}:{}, modbus {}:{}, program {}:{}", hw->sim_->scene().name,
+                 hw->sim_->seed(), host, rtde_port, host, modbus_port, host, script_port);
   }
   if (o.port) (arm.link == ArmLink::modbus ? modbus_port : rtde_port) = *o.port;
   hw->arm_ = make_arm(arm, host, rtde_port, modbus_port, script_port);
-  hw->valve_ = make_valve(config.valve);
+  hw->history_ = std::make_unique<PoseHistory>();
+
+  // The valve and camera of the simulated cell drive/see its world; a sim valve
+  // without it (an external softpick-sim) is the stand-alone simulated valve.
+  if (hw->sim_ && config.valve.kind == ValveKind::sim) {
+    hw->valve_ = hw->sim_->make_valve(config.valve.safe_state == ValveSafeStateKind::vent ? ValveSafeState::vent
+                                                                                         : ValveSafeState::hold);
+  } else {
+    hw->valve_ = make_valve(config.valve);
+  }
+  if (!o.with_camera) {
+    // arm/valve tools: no camera role
+  } else if (config.camera.kind == CameraKind::sim) {
+    if (!hw->sim_)
+      throw InputError(fmt::format("{}: camera.kind is sim, which needs the in-process simulated cell (arm.link: "
+                                   "sim without --host); for an external cell configure a v4l2 or folder camera",
+                                   config.file.string()));
+    hw->camera_ = hw->sim_->make_camera();
+  } else {
+    hw->camera_ = make_real_camera(config.camera, *hw->history_);
+  }
+  hw->recorder_ = std::make_unique<PoseHistoryRecorder>(hw->arm_->reader(), *hw->history_);
   return hw;
 }
 
+namespace {
+
+std::unique_ptr<Camera> make_real_camera(const CameraConfig& camera, const PoseHistory&) {
+  throw InputError(fmt::format("camera kind {} is not available in this build",
+                               camera.kind == CameraKind::v4l2 ? "v4l2" : "folder"));
+}
+
+}  // namespace
 }  // namespace softpick

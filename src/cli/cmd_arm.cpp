@@ -25,6 +25,7 @@ struct ArmOptionsCli {
 
 LinkOverrides overrides(const ArmOptionsCli& o) {
   LinkOverrides ov;
+  ov.with_camera = false;  // the arm commands do not look
   if (!o.link.empty()) ov.link = o.link == "modbus" ? ArmLink::modbus : ArmLink::rtde;
   if (!o.host.empty()) ov.host = o.host;
   if (o.port > 0) ov.port = o.port;

@@ -1,19 +1,23 @@
 #pragma once
 // The cell's hardware roles, built from the config in one place: the arm (over
-// RTDE or Modbus), the valve and, with `arm.link: sim`, the in-process simulated
-// cell they talk to over loopback sockets — through the same client code a real
-// UR arm gets.
+// RTDE or Modbus), the valve, the camera and, with `arm.link: sim`, the
+// in-process simulated cell (SimCell: controller, world, gripper, camera) they
+// talk to — the arm over loopback sockets, through the same client code a real
+// UR arm gets. The controller code receives only the roles; the simulated world
+// stays behind simulator(), which only the ground-truth score reads.
 #include <memory>
 #include <optional>
 #include <string>
 
 #include "softpick/arm/arm.hpp"
+#include "softpick/arm/pose_history.hpp"
+#include "softpick/camera/camera.hpp"
 #include "softpick/config/cell_config.hpp"
 #include "softpick/gripper/valve.hpp"
 
 namespace softpick {
 namespace sim {
-class SimController;
+class SimCell;
 }
 
 /// Command-line overrides of the config's link settings.
@@ -21,6 +25,7 @@ struct LinkOverrides {
   std::optional<ArmLink> link;      ///< rtde or modbus (sim: the in-process sim over RTDE)
   std::optional<std::string> host;  ///< connect to this host instead (e.g. a running softpick-sim)
   std::optional<int> port;          ///< the RTDE or Modbus port, whichever the link uses
+  bool with_camera = true;          ///< false: arm and valve only (camera() must not be called)
 };
 
 class CellHardware {
@@ -31,16 +36,24 @@ class CellHardware {
 
   Arm& arm() noexcept { return *arm_; }
   Valve& valve() noexcept { return *valve_; }
-  /// The in-process simulated controller, or nullptr on a real cell.
-  sim::SimController* simulator() noexcept { return sim_.get(); }
+  Camera& camera() noexcept { return *camera_; }
+  /// The arm's recent poses (fed from its state stream from creation on), for
+  /// pairing frames with the pose at their capture instant.
+  const PoseHistory& pose_history() const noexcept { return *history_; }
+  /// The in-process simulated cell, or nullptr on a real cell or an external sim.
+  /// For the ground-truth score and fault injection only — never for control.
+  sim::SimCell* simulator() noexcept { return sim_.get(); }
 
  private:
   CellHardware() = default;
-  // Declaration order is destruction order reversed: the arm and valve go before
-  // the simulator they talk to.
-  std::unique_ptr<sim::SimController> sim_;
+  // Declaration order is destruction order reversed: the recorder, camera, arm
+  // and valve go before the simulated cell they talk to.
+  std::unique_ptr<sim::SimCell> sim_;
   std::unique_ptr<Valve> valve_;
   std::unique_ptr<Arm> arm_;
+  std::unique_ptr<PoseHistory> history_;
+  std::unique_ptr<Camera> camera_;
+  std::unique_ptr<PoseHistoryRecorder> recorder_;
 };
 
 }  // namespace softpick
