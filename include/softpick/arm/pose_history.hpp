@@ -39,6 +39,8 @@ class PoseHistory {
   /// The flange pose at robot time t_s: interpolated (linear in translation,
   /// slerp in rotation) between the states around it. std::nullopt when t_s is
   /// before the oldest state kept or more than max_extrapolation_s after the newest.
+  /// Up to max_extrapolation_s after the newest it continues the motion of the
+  /// last two states at constant velocity (holds the pose when only one is kept).
   std::optional<Eigen::Isometry3d> pose_at(double robot_time_s, double max_extrapolation_s = 0.01) const;
   /// Robot time of a PC steady-clock instant; std::nullopt before the first state.
   std::optional<double> robot_time_of(std::chrono::steady_clock::time_point at) const;
@@ -50,7 +52,9 @@ class PoseHistory {
   mutable std::mutex mu_;
   std::deque<TimedPose> poses_;
   struct OffsetSample { double robot_time_s; double offset_s; };
-  std::deque<OffsetSample> offsets_;  // robot − steady, newest last
+  // robot − steady, newest last. Kept as a monotonic queue (each sample is larger
+  // than every newer one), so the window's maximum is always offsets_.front().
+  std::deque<OffsetSample> offsets_;
 };
 
 /// Feeds a PoseHistory from an arm's state stream on its own thread (starts in

@@ -4,7 +4,14 @@
 //     each frame comes with its robot time and the flange pose at capture;
 //   - a plain folder of images (sorted by file name, no poses);
 //   - a video file (anything OpenCV's VideoCapture opens; no poses).
-// grab() returns frames in order and std::nullopt at the end. A frame that
+// grab() returns frames in order and std::nullopt at the end.
+// Frame times and indices per kind:
+//   - session: index and robot_time_s as recorded (bit-identical);
+//   - images:  index = position in the sorted file list (a skipped file leaves
+//              a gap), robot_time_s = index / 10.0 — a made-up 10 fps clock, as
+//              plain images carry no time;
+//   - video:   index = frame number from 0, robot_time_s = the frame's position
+//              in the video (CAP_PROP_POS_MSEC / 1000). A frame that
 // cannot be read (unreadable, truncated, wrong size) is skipped and reported
 // through bad_frames(); it never stops the replay.
 #include <Eigen/Geometry>

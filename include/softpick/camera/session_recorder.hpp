@@ -12,7 +12,8 @@
 // frames.csv columns (header line first):
 //   index,robot_time_s,x_m,y_m,z_m,rx_rad,ry_rad,rz_rad,encoder_count,camera,image
 // (empty pose/encoder fields when unknown; numbers written with 17 significant
-// digits so a replay is bit-identical).
+// digits so a replay is bit-identical). Images are frame_000000.png, … numbered
+// in the order written; ',' and line breaks in camera names become '_'.
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -28,6 +29,9 @@ struct SessionRecorderOptions {
   std::size_t queue_frames = 64;  ///< frames waiting to be written before new ones are dropped
   /// Files copied into the session (config, intrinsics, hand–eye), under their names.
   std::vector<std::filesystem::path> copy_files;
+  /// The config in force, copied as config.yaml so a replay finds it
+  /// (RecordedCamera::session_config()); empty: none.
+  std::filesystem::path config_file;
 };
 
 class SessionRecorder {

@@ -7,6 +7,10 @@
 // A background thread therefore reads continuously and keeps only the newest
 // frame, stamped with the PC steady-clock instant it was read (minus the
 // configured capture latency), which the clock mapping turns into robot time.
+// grab() returns only frames newer than the one it returned last. A read
+// failure is final: frames read before it are still returned, then grab() throws.
+// A video file as source plays at its own frame rate, like a live camera (for
+// dry runs and tests; RecordedCamera replays a file frame by frame instead).
 #include <chrono>
 #include <functional>
 #include <memory>
@@ -42,6 +46,8 @@ class VideoCaptureCamera final : public Camera {
   std::string describe() const override;
   int width_px() const override;
   int height_px() const override;
+  /// Frames dropped because the robot clock did not know their instant yet.
+  std::uint64_t frames_without_robot_time() const;
 
  private:
   struct Impl;
