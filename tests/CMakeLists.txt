@@ -36,6 +36,10 @@ foreach(part IN LISTS SOFTPICK_TEST_PARTS)
   if(part STREQUAL "cli")
     add_dependencies(${target} softpick)  # these tests run the CLI binary
   endif()
+  if(part STREQUAL "sim" AND TARGET softpick-sim)
+    add_dependencies(${target} softpick-sim)  # test_sim_cli.cpp runs the simulator binary
+    target_compile_definitions(${target} PRIVATE SOFTPICK_SIM_CLI="$<TARGET_FILE:softpick-sim>")
+  endif()
   gtest_discover_tests(${target} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60
                        PROPERTIES TIMEOUT 300)
 endforeach()

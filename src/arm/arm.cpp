@@ -262,6 +262,27 @@ std::int32_t Arm::send(const MotionCommand& c) {
   return impl_->block.sequence;
 }
 
+void Arm::update_servo_target(std::int32_t sequence, const UrPose& target) {
+  std::lock_guard lock(impl_->mutex);
+  if (impl_->lifecycle != Lifecycle::active)
+    throw CommandRejected(fmt::format("servo target rejected: arm is {}, not active{}", to_string(impl_->lifecycle),
+                                      impl_->problem.empty() ? "" : " (" + impl_->problem + ")"));
+  if (sequence != impl_->block.sequence || impl_->block.code != regs::CommandCode::servo_linear)
+    throw CommandRejected(fmt::format("servo target rejected: command {} is not the active servo_linear command "
+                                      "(latest command: {}, code {})",
+                                      sequence, impl_->block.sequence, static_cast<int>(impl_->block.code)));
+  // The same checks as the command itself, with its speed and acceleration.
+  guard_.check(regs::CommandCode::servo_linear, target, impl_->block.speed, impl_->block.acceleration);
+  const auto s = impl_->transport->latest();
+  if (s && s->protective_stop)
+    throw CommandRejected("servo target rejected: the robot is in protective stop; clear it on the teach pendant");
+  if (s && s->ack_sequence == sequence && s->program_state == regs::ProgramState::error)
+    throw CommandRejected(fmt::format("servo target rejected: command {} failed on the robot: {}", sequence,
+                                      to_string(s->program_error)));
+  impl_->block.target = target;
+  impl_->transport->write_target(impl_->block);
+}
+
 ArmState Arm::wait_until_done(std::int32_t sequence, double timeout_s) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {

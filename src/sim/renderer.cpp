@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <opencv2/core/hal/intrin.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -170,8 +172,16 @@ Renderer::Renderer(const Scene& scene, std::uint32_t seed)
   if (scene_.camera.noise_sigma > 0) {
     std::mt19937 rng(seed_ ^ 0x0415e5u);
     std::normal_distribution<double> noise(0.0, scene_.camera.noise_sigma);
-    noise_.resize(2 * n);
-    for (auto& x : noise_) x = static_cast<std::int8_t>(std::clamp(std::lround(noise(rng)), -127L, 127L));
+    // Stored as its positive and negative parts, so a frame adds one and
+    // subtracts the other with saturating (SIMD) byte arithmetic: the same as
+    // clamping pixel + noise, since one of the two is always zero.
+    noise_pos_.resize(2 * n);
+    noise_neg_.resize(2 * n);
+    for (std::size_t i = 0; i < 2 * n; ++i) {
+      const long x = std::clamp(std::lround(noise(rng)), -127L, 127L);
+      noise_pos_[i] = static_cast<std::uint8_t>(std::max(0L, x));
+      noise_neg_[i] = static_cast<std::uint8_t>(std::max(0L, -x));
+    }
   }
 }
 
@@ -198,7 +208,7 @@ Eigen::Vector2d Renderer::blur_vector_px(const Eigen::Isometry3d& T_base_flange)
   return *u1 - *u0;
 }
 
-void Renderer::render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, double travel_m) const {
+void Renderer::render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, double travel_m) {
   const auto& belt = scene_.belt;
   const PlaneMap m = plane_map(T_base_camera, belt.height_m, belt.direction, belt.across(), belt.centre_xy_m);
   const double loop_m = kTextureCols * texel_m_;
@@ -225,18 +235,53 @@ void Renderer::render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera,
   const float rail_texels = static_cast<float>(kRailWidthM * inv_texel);
   const cv::Vec3b* tex = belt_texture_.ptr<cv::Vec3b>(0);
   const std::size_t tex_step = belt_texture_.step1() / 3;
+  // Two passes per row: the projective map (a division per pixel) in a branch-free
+  // loop the compiler vectorises, then the texel lookups.
+  std::vector<float>& row_s = belt_row_s_;
+  std::vector<float>& row_w = belt_row_w_;
+  std::vector<float>& row_l = belt_row_l_;
+  row_s.resize(static_cast<std::size_t>(width_));
+  row_w.resize(static_cast<std::size_t>(width_));
+  row_l.resize(static_cast<std::size_t>(width_));
+  float* __restrict ps = row_s.data();
+  float* __restrict pw = row_w.data();
+  float* __restrict pl = row_l.data();
   for (int v = 0; v < height_; ++v) {
     auto* out = img.ptr<cv::Vec3b>(v);
-    const float* ray = &rays_[static_cast<std::size_t>(v) * width_ * 2];
-    for (int u = 0; u < width_; ++u) {
+    const float* __restrict ray = &rays_[static_cast<std::size_t>(v) * width_ * 2];
+    int u = 0;
+#if CV_SIMD128
+    {
+      const cv::v_float32x4 vrz0 = cv::v_setall_f32(rz0), vrz1 = cv::v_setall_f32(rz1), vrz2 = cv::v_setall_f32(rz2);
+      const cv::v_float32x4 vra0 = cv::v_setall_f32(ra0), vra1 = cv::v_setall_f32(ra1), vra2 = cv::v_setall_f32(ra2);
+      const cv::v_float32x4 vrb0 = cv::v_setall_f32(rb0), vrb1 = cv::v_setall_f32(rb1), vrb2 = cv::v_setall_f32(rb2);
+      const cv::v_float32x4 vnum = cv::v_setall_f32(num), vfs = cv::v_setall_f32(fs);
+      const cv::v_float32x4 vs0 = cv::v_setall_f32(s0), vw0 = cv::v_setall_f32(w0);
+      // The same operations in the same order as the scalar tail: identical results.
+      for (; u + 4 <= width_; u += 4) {
+        cv::v_float32x4 x, y;
+        cv::v_load_deinterleave(ray + 2 * u, x, y);
+        const cv::v_float32x4 lambda = vnum / (vrz0 * x + vrz1 * y + vrz2);
+        cv::v_store(pl + u, lambda);
+        cv::v_store(ps + u, vs0 + lambda * vfs * (vra0 * x + vra1 * y + vra2));
+        cv::v_store(pw + u, vw0 + lambda * vfs * (vrb0 * x + vrb1 * y + vrb2));
+      }
+    }
+#endif
+    for (; u < width_; ++u) {
       const float x = ray[2 * u], y = ray[2 * u + 1];
       const float lambda = num / (rz0 * x + rz1 * y + rz2);
+      pl[u] = lambda;
+      ps[u] = s0 + lambda * fs * (ra0 * x + ra1 * y + ra2);
+      pw[u] = w0 + lambda * fs * (rb0 * x + rb1 * y + rb2);
+    }
+    for (u = 0; u < width_; ++u) {
+      const float lambda = pl[u];
       if (!(lambda > 0.0f) || lambda > 1e4f) {  // the ray never reaches the belt plane
         out[u] = sky_bgr;
         continue;
       }
-      const float sc = s0 + lambda * fs * (ra0 * x + ra1 * y + ra2);
-      const float wr = w0 + lambda * fs * (rb0 * x + rb1 * y + rb2);
+      const float sc = ps[u], wr = pw[u];
       if (sc < s_lo || sc > s_hi || wr < rail_lo || wr >= rail_hi) {
         out[u] = floor_bgr;
       } else if (wr >= 0.0f && wr < rows_f) {
@@ -474,26 +519,31 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
     int u_begin = box.x;
     while (u_begin + kStep < u_end && closest2_at(u_begin + kStep) > coarse_limit) u_begin += kStep;
     bool entered = false;
+    const double rim_limit = 1.0 + 2.0 / radius_px;
+    const double opaque_limit = radius_px > 0.5 ? (1.0 - 0.5 / radius_px) * (1.0 - 0.5 / radius_px) : -1.0;
     for (int u = u_begin; u < u_end; ++u) {
       const double x = ray[2 * u], y = ray[2 * u + 1];
       const double e0 = m00 * x + m01 * y + m02, e1 = m10 * x + m11 * y + m12, e2 = m20 * x + m21 * y + m22;
       const double A = e0 * e0 + e1 * e1 + e2 * e2, B = q0 * e0 + q1 * e1 + q2 * e2;
-      const double closest2 = B >= 0 ? 1e9 : C + 1.0 - B * B / A;  // squared distance of the ray from the centre
-      if (closest2 >= 1.0 + 2.0 / radius_px) {  // more than ≈ 1 px outside the rim
+      const double inv_a = 1.0 / A;
+      const double closest2 = B >= 0 ? 1e9 : C + 1.0 - B * B * inv_a;  // squared distance of the ray from the centre
+      if (closest2 >= rim_limit) {  // more than ≈ 1 px outside the rim
         if (entered) break;
         continue;
       }
       entered = true;
-      const double r_min = std::sqrt(std::max(0.0, closest2));
-      const double alpha = std::clamp((1.0 - r_min) * radius_px + 0.5, 0.0, 1.0);
+      // Well inside the rim alpha is 1 without the square root.
+      const double alpha =
+          closest2 <= opaque_limit ? 1.0
+                                   : std::clamp((1.0 - std::sqrt(std::max(0.0, closest2))) * radius_px + 0.5, 0.0, 1.0);
       if (alpha <= 0) continue;
       const double disc = B * B - A * C;
       double p0, p1, p2;
       if (disc > 0) {
-        const double t = (-B - std::sqrt(disc)) / A;
+        const double t = (-B - std::sqrt(disc)) * inv_a;
         p0 = q0 + t * e0, p1 = q1 + t * e1, p2 = q2 + t * e2;
       } else {  // antialiased rim just outside: the closest point, pushed onto the surface
-        const double t = -B / A;
+        const double t = -B * inv_a;
         p0 = q0 + t * e0, p1 = q1 + t * e1, p2 = q2 + t * e2;
         const double inv = 1.0 / std::sqrt(p0 * p0 + p1 * p1 + p2 * p2);
         p0 *= inv, p1 *= inv, p2 *= inv;
@@ -536,24 +586,28 @@ void Renderer::finish_frame(cv::Mat& img, double gain, std::uint64_t frame_index
   }
   const int g = static_cast<int>(std::lround(gain * 256.0));
   const std::size_t n = static_cast<std::size_t>(width_) * height_ * 3;
-  std::uint8_t* p = img.ptr<std::uint8_t>(0);
-  if (noise_.empty()) {
-    for (std::size_t i = 0; i < n; ++i) p[i] = static_cast<std::uint8_t>(std::min(255, (p[i] * g + 128) >> 8));
-    return;
-  }
+  cv::Mat lut(1, 256, CV_8U);
+  for (int i = 0; i < 256; ++i) lut.at<std::uint8_t>(i) = static_cast<std::uint8_t>(std::min(255, (i * g + 128) >> 8));
+  cv::LUT(img, lut, img);
+  if (noise_pos_.empty()) return;
   // A different window of the noise table for every (seed, frame index).
   std::seed_seq seq{seed_, static_cast<std::uint32_t>(frame_index), static_cast<std::uint32_t>(frame_index >> 32)};
   std::mt19937 rng(seq);
   const std::size_t offset = std::uniform_int_distribution<std::size_t>(0, n - 1)(rng);
-  const std::int8_t* noise = &noise_[offset];
-  for (std::size_t i = 0; i < n; ++i) {
-    const int v = ((p[i] * g + 128) >> 8) + noise[i];
-    p[i] = static_cast<std::uint8_t>(std::clamp(v, 0, 255));
-  }
+  const cv::Mat pos(height_, width_, CV_8UC3, &noise_pos_[offset]);
+  const cv::Mat neg(height_, width_, CV_8UC3, &noise_neg_[offset]);
+  cv::add(img, pos, img);
+  cv::subtract(img, neg, img);
 }
 
 void Renderer::render_into(cv::Mat& out, const World& world, const Eigen::Isometry3d& T_base_flange, double t_s,
                            std::uint64_t frame_index, RenderTruth* truth) {
+  render_into(out, world.fruits(), world.time_s(), T_base_flange, t_s, frame_index, truth);
+}
+
+void Renderer::render_into(cv::Mat& out, std::span<const Fruit> fruits, double world_time_s,
+                           const Eigen::Isometry3d& T_base_flange, double t_s, std::uint64_t frame_index,
+                           RenderTruth* truth) {
   if (!T_base_flange.matrix().allFinite() || !std::isfinite(t_s))
     throw InputError(fmt::format("Renderer::render: flange pose and time must be finite (t = {} s)", t_s));
   if (out.rows != height_ || out.cols != width_ || out.type() != CV_8UC3 || !out.isContinuous())
@@ -563,15 +617,14 @@ void Renderer::render_into(cv::Mat& out, const World& world, const Eigen::Isomet
     truth->fruit_id.setTo(0);
   }
   const Eigen::Isometry3d T_base_camera = T_base_flange * T_flange_camera_;
-  render_belt(out, T_base_camera, world.belt_travel_m(t_s));
+  render_belt(out, T_base_camera, scene_.belt.speed_m_s * t_s);  // World::belt_travel_m
   if (scene_.checkerboard.enabled) render_checkerboard(out, T_base_camera);
   // Far fruit first, so nearer ones cover them.
   const Eigen::Isometry3d T_camera_base = T_base_camera.inverse();
   std::vector<std::pair<double, std::size_t>> order;
-  const auto& fruits = world.fruits();
   std::vector<Eigen::Vector3d> centres(fruits.size());
   for (std::size_t i = 0; i < fruits.size(); ++i) {
-    centres[i] = fruits[i].position_m + fruits[i].velocity_m_s * (t_s - world.time_s());
+    centres[i] = fruits[i].position_m + fruits[i].velocity_m_s * (t_s - world_time_s);
     order.push_back({(T_camera_base * centres[i]).norm(), i});
   }
   std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });

@@ -5,12 +5,18 @@
 #include <algorithm>
 #include <chrono>
 #include <mutex>
+#include <random>
 
 #include "softpick/core/errors.hpp"
 #include "softpick/gripper/sim_valve.hpp"
 #include "softpick/sim/sim_camera.hpp"
 
 namespace softpick::sim {
+namespace {
+// How far the closing fingers shove a fruit they hit [m].
+constexpr double kKnockPushMinM = 0.02;
+constexpr double kKnockPushMaxM = 0.05;
+}  // namespace
 
 BinRegion bin_region(const Scene& scene) {
   BinRegion b;
@@ -23,7 +29,7 @@ BinRegion bin_region(const Scene& scene) {
 // ---- CellModel ----------------------------------------------------------------------
 
 CellModel::CellModel(Scene scene, std::uint32_t seed, SoftGripperParams gripper)
-    : world_(std::move(scene), seed), gripper_(std::move(gripper)), bin_(bin_region(world_.scene())) {
+    : world_(std::move(scene), seed), gripper_(std::move(gripper)), bin_(bin_region(world_.scene())), seed_(seed) {
   world_.set_on_removed([this](const RemovedFruit& r) { on_removed(r); });
   for (const auto& f : world_.fruits()) max_id_seen_ = std::max(max_id_seen_, f.id);
 }
@@ -78,6 +84,8 @@ void CellModel::step(double robot_time_s, const Eigen::Isometry3d& flange,
       FateRecord rec;
       rec.fruit_id = g.fruit_id;
       rec.fate = g.outcome == GraspOutcome::knocked ? Fate::knocked : Fate::missed;
+      if (g.outcome == GraspOutcome::knocked && g.fruit_id >= 0)
+        push_aside(static_cast<std::uint64_t>(g.fruit_id), g.grasp_point_m);
       rec.time_s = g.time_s;
       rec.fruit_type = type;
       rec.grasp_time_s = g.time_s;
@@ -86,6 +94,35 @@ void CellModel::step(double robot_time_s, const Eigen::Isometry3d& flange,
       score_.record(std::move(rec));
     }
   }
+}
+
+void CellModel::push_aside(std::uint64_t fruit_id, const Eigen::Vector3d& grasp_point_m) {
+  Fruit* f = world_.find_fruit(fruit_id);
+  if (f == nullptr) return;
+  // Seeded by (run seed, fruit id): the same knock always lands the fruit in the
+  // same place, independent of how many other fruit were knocked before.
+  std::seed_seq seq{seed_, static_cast<std::uint32_t>(fruit_id), static_cast<std::uint32_t>(fruit_id >> 32), 0x6b6eu};
+  std::mt19937 rng(seq);
+  const double push_m = std::uniform_real_distribution<double>(kKnockPushMinM, kKnockPushMaxM)(rng);
+  const double jitter_rad = std::uniform_real_distribution<double>(-0.3, 0.3)(rng);
+  // Away from the gripper axis in the horizontal plane; a fruit hit dead centre
+  // goes a seeded way.
+  Eigen::Vector2d away = f->position_m.head<2>() - grasp_point_m.head<2>();
+  if (away.norm() < 1e-3) {
+    const double a = std::uniform_real_distribution<double>(-M_PI, M_PI)(rng);
+    away = Eigen::Vector2d(std::cos(a), std::sin(a));
+  }
+  away = Eigen::Rotation2Dd(jitter_rad) * away.normalized();
+  Eigen::Vector3d p = f->position_m;
+  p.head<2>() += push_m * away;
+  // It stays on the belt (or table): the side rails stop it.
+  const double half_w = 0.5 * world_.scene().belt.width_m - f->semi_axes_m.x();
+  const double w = world_.belt_coordinates_w(p);
+  if (half_w > 0 && std::fabs(w) > half_w) {
+    const Eigen::Vector2d across = world_.scene().belt.across();
+    p.head<2>() -= (w - std::copysign(half_w, w)) * across;
+  }
+  f->position_m = p;
 }
 
 Score CellModel::score() const {
@@ -193,13 +230,26 @@ std::unique_ptr<Camera> SimCell::make_camera() {
     if (!s->controller) throw HardwareError("sim camera: clock: the simulated controller is gone");
     return s->controller->robot_time_s();
   };
-  src.render_now = [locked](Renderer& renderer, cv::Mat& out, std::uint64_t frame_index) {
+  // Only a copy of the fruit and the pose is taken under the cell's lock: the
+  // render itself (milliseconds) must not stall the 500 Hz step, which takes
+  // that lock. The copy is the state at one robot time, so the frame is the same
+  // as rendering under the lock. `fruits` is reused from frame to frame.
+  src.render_now = [locked, fruits = std::vector<Fruit>()](Renderer& renderer, cv::Mat& out,
+                                                           std::uint64_t frame_index) mutable {
     const auto s = locked("render");
-    std::lock_guard lock(s->mu);
-    if (!s->controller) throw HardwareError("sim camera: render: the simulated controller is gone");
-    // The world may have been stepped to just after the controller's clock was read.
-    const double t = std::max(s->controller->robot_time_s(), s->model.time_s());
-    renderer.render_into(out, s->model.world(), s->controller->flange_pose_at(t), t, frame_index);
+    double t = 0, world_t = 0;
+    Eigen::Isometry3d flange;
+    {
+      std::lock_guard lock(s->mu);
+      if (!s->controller) throw HardwareError("sim camera: render: the simulated controller is gone");
+      // The world may have been stepped to just after the controller's clock was read.
+      t = std::max(s->controller->robot_time_s(), s->model.time_s());
+      flange = s->controller->flange_pose_at(t);
+      const auto& now = s->model.world().fruits();
+      fruits.assign(now.begin(), now.end());
+      world_t = s->model.time_s();
+    }
+    renderer.render_into(out, fruits, world_t, flange, t, frame_index);
     return t;
   };
   return std::make_unique<SimCamera>(scene_, seed_, std::move(src), camera_max_fps_);

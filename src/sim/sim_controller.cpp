@@ -18,6 +18,7 @@
 #include "softpick/sim/modbus_server.hpp"
 #include "softpick/sim/motion.hpp"
 #include "softpick/sim/rtde_server.hpp"
+#include "softpick/sim/servo_step.hpp"
 
 namespace softpick::sim {
 namespace {
@@ -31,6 +32,8 @@ constexpr int kSafetyNormal = 1;
 constexpr int kSafetyProtectiveStop = 3;
 constexpr int kRuntimeStopped = 1;
 constexpr int kRuntimePlaying = 2;
+constexpr double kPreemptStopAccelMS2 = 3.0;  // PREEMPT_STOP_ACCEL_M_S2 of the script
+constexpr double kServoExitAccelRadS2 = 4.0;  // SERVO_EXIT_ACCEL_RAD_S2 of the script
 
 RtdeValue number_as(RtdeType type, double v) {
   switch (type) {
@@ -85,6 +88,10 @@ struct SimController::Impl final : RtdeDataSource {
   Eigen::Vector3d v_ang = Eigen::Vector3d::Zero();
   std::unique_ptr<Motion> motion;
   double motion_start_s = 0;
+  // servo_linear in progress (then `motion` is empty): it has no planned end, so
+  // it is stepped rather than sampled, toward servo_target re-read every cycle.
+  std::optional<LinearServo> servo;
+  UrPose servo_target{};
   bool protective_stop = false;
   std::deque<std::pair<double, Eigen::Isometry3d>> history;
   // Registers (RTDE external-client range and below)
@@ -180,12 +187,15 @@ struct SimController::Impl final : RtdeDataSource {
   }
 
   void fail_command(std::int32_t seq, regs::ProgramError e) {
+    // Any new sequence ends a servo; the script's reject() stops the arm first.
+    if (servo) brake(kPreemptStopAccelMS2);
     ack_sequence = seq;
     program_state = regs::ProgramState::error;
     program_error = e;
   }
 
   void start_motion(std::unique_ptr<Motion> m, std::int32_t seq) {
+    servo.reset();
     motion = std::move(m);
     motion_start_s = t_s;
     ack_sequence = seq;
@@ -194,7 +204,8 @@ struct SimController::Impl final : RtdeDataSource {
   }
 
   void brake(double accel_m_s2) {
-    if (!motion) return;
+    if (!motion && !servo) return;
+    servo.reset();
     try {
       motion = std::make_unique<LinearStop>(kinematics, q, v_lin, v_ang, accel_m_s2);
       motion_start_s = t_s;
@@ -215,7 +226,7 @@ struct SimController::Impl final : RtdeDataSource {
       if (!(c.acceleration > 0 && c.acceleration <= amax)) return fail_command(c.sequence, regs::ProgramError::bad_command);
       ack_sequence = c.sequence;
       program_error = regs::ProgramError::none;
-      if (motion) {
+      if (motion || servo) {
         brake(c.acceleration);
         program_state = regs::ProgramState::moving;
       } else {
@@ -223,6 +234,7 @@ struct SimController::Impl final : RtdeDataSource {
       }
       return;
     }
+    if (c.code == CommandCode::servo_linear) return start_servo(c);
     if (!is_finite(c.target) || !(c.speed > 0 && c.speed <= vmax) || !(c.acceleration > 0 && c.acceleration <= amax))
       return fail_command(c.sequence, regs::ProgramError::bad_command);
     const Eigen::Isometry3d to = isometry_from_ur_pose(c.target);
@@ -245,6 +257,45 @@ struct SimController::Impl final : RtdeDataSource {
     }
   }
 
+  // As the script's validate() for CMD_SERVO_LINEAR: linear speed in range (the
+  // acceleration is unused), a finite target reachable from the current joints.
+  void start_servo(const CommandInputs& c) {
+    if (!is_finite(c.target) || !(c.speed > 0 && c.speed <= options.max_linear_speed_m_s))
+      return fail_command(c.sequence, regs::ProgramError::bad_command);
+    const IkResult ik = kinematics.try_closest_ik(isometry_from_ur_pose(c.target), q);
+    if (!ik) {
+      spdlog::debug("sim: servo command {} unreachable: {}", c.sequence, ik.reason);
+      return fail_command(c.sequence, regs::ProgramError::unreachable);
+    }
+    // A running motion is replaced at once, as the other commands here do.
+    motion.reset();
+    servo.emplace(kinematics, q, c.speed, kServoMaxRotSpeedRadS, options.max_joint_speed_rad_s);
+    servo_target = c.target;
+    ack_sequence = c.sequence;
+    program_state = regs::ProgramState::moving;
+    program_error = regs::ProgramError::none;
+  }
+
+  /// One cycle of servo_track(): toward the latest target; an unreachable or
+  /// non-finite one ends the servo with ERR_UNREACHABLE and a stopj.
+  void step_servo(double dt_s) {
+    try {
+      const MotionSample& s = servo->step(isometry_from_ur_pose(servo_target), dt_s);
+      flange = s.pose;
+      q = *s.q_rad;
+      qd = *s.qd_rad_s;
+      v_lin = s.linear_velocity_m_s;
+      v_ang = s.angular_velocity_rad_s;
+    } catch (const GeometryError& e) {
+      spdlog::debug("sim: servo ended: {}", e.what());
+      servo.reset();
+      program_state = regs::ProgramState::error;
+      program_error = regs::ProgramError::unreachable;
+      motion = std::make_unique<JointStop>(kinematics, q, qd, kServoExitAccelRadS2);
+      motion_start_s = t_s;
+    }
+  }
+
   void run_program() {
     if (!program_running) return;
     const CommandInputs c = read_commands();
@@ -254,13 +305,15 @@ struct SimController::Impl final : RtdeDataSource {
       last_heartbeat_change_s = t_s;
     } else if (t_s - last_heartbeat_change_s > watchdog_s && program_state != regs::ProgramState::watchdog) {
       // The PC stopped kicking the watchdog: stop the arm and wait for a new command.
-      if (motion) brake(options.max_linear_accel_m_s2);
+      if (motion || servo) brake(options.max_linear_accel_m_s2);
       program_state = regs::ProgramState::watchdog;
       ++watchdog_trips;
       spdlog::warn("sim: heartbeat unchanged for {:.0f} ms (watchdog {:.0f} ms): arm stopped",
                    (t_s - last_heartbeat_change_s) * 1e3, watchdog_s * 1e3);
     }
     if (program_contract != regs::kContractVersion) return;  // cannot run another contract
+    // servo_linear tracks the pose registers, which the PC rewrites without a new sequence.
+    if (servo) servo_target = c.target;
     if (c.sequence != last_sequence) {
       last_sequence = c.sequence;
       execute(c);
@@ -293,6 +346,7 @@ struct SimController::Impl final : RtdeDataSource {
   void step(double dt_s) {
     t_s += dt_s;
     run_program();
+    if (servo) step_servo(dt_s);
     if (motion) {
       const MotionSample s = motion->sample(t_s - motion_start_s);
       flange = s.pose;
@@ -319,12 +373,13 @@ struct SimController::Impl final : RtdeDataSource {
     s.flange = flange;
     s.q_rad = q;
     s.linear_velocity_m_s = v_lin;
-    s.moving = motion != nullptr;
+    s.moving = motion != nullptr || servo.has_value();
     s.protective_stop = protective_stop;
     s.program_running = program_running;
     s.program_state = static_cast<int>(program_state);
     s.ack_sequence = ack_sequence;
     s.watchdog_trips = watchdog_trips;
+    if (servo) s.servo_target = isometry_from_ur_pose(servo_target);
     return s;
   }
 
@@ -483,6 +538,7 @@ void SimController::trigger_protective_stop() {
   std::lock_guard lock(impl_->mutex);
   auto& d = *impl_;
   d.protective_stop = true;
+  d.servo.reset();
   d.motion.reset();  // the robot brakes within its safety stop distance: modelled as at once
   d.v_lin.setZero();
   d.v_ang.setZero();

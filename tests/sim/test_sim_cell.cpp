@@ -155,6 +155,52 @@ TEST(CellModelTest, ScriptedPickIntoTheBinRecordsTruthAndGraspPoint) {
   EXPECT_NEAR(*r.loc_err_mm(), 10.0, 1e-6);
 }
 
+// Closes 25 mm off the fruit's axis at mid-height: the fingers hit it. Returns
+// the fruit's position after the knock.
+Eigen::Vector3d knock(std::uint32_t seed, const Eigen::Vector3d& c, const Eigen::Vector3d& aim) {
+  CellModel m(test_scene(0.0), seed);
+  const auto id = m.world().add_fruit(apple_at(c));
+  m.valve_command(true, 0.1);
+  for (int i = 1; i * kDt <= 0.5 + 1e-9; ++i) m.step(i * kDt, flange_with_tip_at(aim), Eigen::Vector3d::Zero());
+  const Score s = m.score();
+  EXPECT_EQ(s.records().size(), 1u);
+  if (!s.records().empty()) {
+    EXPECT_EQ(s.records()[0].fate, Fate::knocked);
+  }
+  const Fruit* f = m.world().find_fruit(id);
+  EXPECT_TRUE(f);
+  return f ? f->position_m : Eigen::Vector3d::Constant(std::nan(""));
+}
+
+TEST(CellModelTest, KnockedFruitIsPushedAwayFromTheGripperAxis) {
+  const Eigen::Vector3d c(0.05, -0.40, 0.033);
+  const Eigen::Vector3d aim = c + Eigen::Vector3d(-0.025, 0.0, 0.0);  // the axis passes 25 mm to the fruit's −x
+  const Eigen::Vector3d p = knock(1, c, aim);
+  const Eigen::Vector3d moved = p - c;
+  EXPECT_NEAR(moved.z(), 0.0, 1e-12);  // it slides on the belt
+  EXPECT_GE(moved.head<2>().norm(), 0.02 - 1e-9);
+  EXPECT_LE(moved.head<2>().norm(), 0.05 + 1e-9);
+  // Away from the axis: along +x, within the ±0.3 rad jitter.
+  EXPECT_GT(moved.x() / moved.head<2>().norm(), std::cos(0.3) - 1e-9);
+  // Deterministic per seed, and the seed matters.
+  EXPECT_TRUE(knock(1, c, aim).isApprox(p, 1e-15));
+  EXPECT_GT((knock(2, c, aim) - p).norm(), 1e-4);
+}
+
+TEST(CellModelTest, KnockedFruitStaysBetweenTheRails) {
+  // Near the belt's edge and shoved outwards: it stops against the rail.
+  const Scene s = test_scene(0.0);
+  const double half_w = 0.5 * s.belt.width_m;
+  const Eigen::Vector2d across = s.belt.across();
+  const Eigen::Vector2d edge = s.belt.centre_xy_m + (half_w - 0.04) * across;
+  const Eigen::Vector3d c(edge.x(), edge.y(), 0.033);
+  const Eigen::Vector3d aim = c - 0.025 * Eigen::Vector3d(across.x(), across.y(), 0.0);
+  const Eigen::Vector3d p = knock(3, c, aim);
+  const double w = across.dot(p.head<2>() - s.belt.centre_xy_m);
+  EXPECT_LE(w, half_w - 0.035 + 1e-9);
+  EXPECT_GE(w, half_w - 0.04 - 1e-9);  // it did move outwards (or at least not inwards)
+}
+
 TEST(CellModelTest, VentAwayFromTheBinIsDropped) {
   CellModel m(test_scene(0.0), 1);
   const Eigen::Vector3d c(0.05, -0.40, 0.033);

@@ -169,8 +169,8 @@ TEST(SoftGripperGrasp, TiltedToolUsesTheToolAxis) {
 
 TEST(SoftGripperGrasp, TooMuchPressureForASmallFruitDamagesIt) {
   SoftGripper g;
-  // Damage table: a 38 mm fruit survives 30 + 3/10·15 = 34.5 kPa < 0.95 × 50 kPa.
-  EXPECT_NEAR(g.damage_pressure_kpa(0.038), 34.5, 1e-9);
+  // Damage table: a 38 mm fruit survives 35 + 8/10·13 = 45.4 kPa < 0.95 × 50 kPa.
+  EXPECT_NEAR(g.damage_pressure_kpa(0.038), 45.4, 1e-9);
   const Eigen::Vector3d c(0.1, -0.4, 0.019);
   const std::vector<GraspCandidate> small{fruit_at(c, 0.038)};
   const auto flange = flange_with_tip_at(c);
@@ -188,16 +188,31 @@ TEST(SoftGripperGrasp, TooMuchPressureForASmallFruitDamagesIt) {
   EXPECT_EQ(fate_of_release(run.releases[0], BinRegion{}), Fate::damaged);
 }
 
+TEST(SoftGripperGrasp, TheSmallestSceneFruitSurvivesTheSupplyPressure) {
+  // 45 mm (the smallest lime in config/scenes): survives 55 kPa > the 50 kPa supply.
+  SoftGripper g;
+  EXPECT_NEAR(g.damage_pressure_kpa(0.045), 55.0, 1e-9);
+  const Eigen::Vector3d c(0.1, -0.4, 0.0225);
+  GripRun run;
+  g.command(true, 0.0);
+  step_span(g, 0.0, 1.0, flange_with_tip_at(c), {fruit_at(c, 0.045)}, run);
+  ASSERT_EQ(run.grasps.size(), 1u);
+  EXPECT_EQ(run.grasps[0].outcome, GraspOutcome::captured);
+  ASSERT_TRUE(g.held());
+  EXPECT_GT(g.held()->max_pressure_kpa, 0.95 * 50.0);  // the full supply reached it
+  EXPECT_FALSE(g.held()->damaged);
+}
+
 TEST(SoftGripperGrasp, LowerSupplyPressureSparesASmallFruit) {
-  // A 42 mm fruit: touched from 30 + 2/7·10 ≈ 32.9 kPa, damaged above 40.5 kPa.
-  const Eigen::Vector3d c(0.1, -0.4, 0.021);
+  // A 38 mm fruit: touched from 30 + 4/7·10 ≈ 35.7 kPa, damaged above 45.4 kPa.
+  const Eigen::Vector3d c(0.1, -0.4, 0.019);
   auto hold = [&](double supply_kpa) {
     SoftGripperParams p;
     p.supply_pressure_kpa = supply_kpa;
     SoftGripper g(p);
     GripRun run;
     g.command(true, 0.0);
-    step_span(g, 0.0, 1.0, flange_with_tip_at(c), {fruit_at(c, 0.042)}, run);
+    step_span(g, 0.0, 1.0, flange_with_tip_at(c), {fruit_at(c, 0.038)}, run);
     EXPECT_EQ(run.grasps.at(0).outcome, GraspOutcome::captured) << supply_kpa << " kPa";
     EXPECT_TRUE(g.held()) << supply_kpa << " kPa";
     return g.held() && g.held()->damaged;

@@ -53,6 +53,11 @@ class ArmCommander {
   /// CommandRejected when the program reports an error (unreachable…), LinkError
   /// when the link drops or the watchdog stopped the arm, TimeoutError after timeout_s.
   virtual ArmState wait_until_done(std::int32_t sequence, double timeout_s) = 0;
+  /// For an active servo_linear command: rewrites the target pose registers of the
+  /// command `sequence` without changing the sequence (the program tracks them).
+  /// Checked by the CommandGuard like send(). Throws CommandRejected (not active,
+  /// `sequence` is not the latest command or not servo_linear, failed checks) or LinkError.
+  virtual void update_servo_target(std::int32_t sequence, const UrPose& target) = 0;
   /// Sends a stop (decelerate at acceleration [m/s²]) and returns at once. Allowed
   /// whenever the link is up, even when not active or in protective stop.
   virtual void stop(double acceleration_m_s2 = 2.0) noexcept = 0;
@@ -83,8 +88,12 @@ class ArmTransport {
   virtual std::string controller_version() const = 0;
   virtual std::optional<ArmState> latest() const = 0;
   virtual std::optional<ArmState> wait_for_next(double timeout_s) const = 0;
-  /// Writes the whole block. Throws LinkError.
+  /// Writes the whole block, the payload before the code and sequence: the
+  /// program reads the payload once it sees a new sequence. Throws LinkError.
   virtual void write(const CommandBlock& block) = 0;
+  /// Rewrites only the target pose of the block last written (servo_linear
+  /// tracking: the sequence stays). Throws LinkError.
+  virtual void write_target(const CommandBlock& block) = 0;
   /// Why the link was lost ("" if it was not).
   virtual std::string problem() const = 0;
 };
@@ -136,6 +145,7 @@ class Arm final : public ArmStateReader, public ArmCommander {
   // ArmCommander
   std::int32_t send(const MotionCommand& command) override;
   ArmState wait_until_done(std::int32_t sequence, double timeout_s) override;
+  void update_servo_target(std::int32_t sequence, const UrPose& target) override;
   void stop(double acceleration_m_s2 = 2.0) noexcept override;
 
   const CommandGuard& guard() const noexcept { return guard_; }

@@ -20,6 +20,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <span>
 #include <vector>
 
 #include "softpick/sim/scene.hpp"
@@ -49,6 +50,12 @@ class Renderer {
   /// As render(), into `out` (reallocated only when its size or type is wrong).
   void render_into(cv::Mat& out, const World& world, const Eigen::Isometry3d& T_base_flange, double t_s,
                    std::uint64_t frame_index = 0, RenderTruth* truth = nullptr);
+  /// As render_into() from a copy of what the renderer needs of a World: its
+  /// fruit and its time (World::fruits(), World::time_s()). Lets a caller copy
+  /// those under its lock and render without holding it. Same pixels.
+  void render_into(cv::Mat& out, std::span<const Fruit> fruits, double world_time_s,
+                   const Eigen::Isometry3d& T_base_flange, double t_s, std::uint64_t frame_index = 0,
+                   RenderTruth* truth = nullptr);
 
   const PinholeCamera& camera() const noexcept { return camera_; }
   const Eigen::Isometry3d& T_flange_camera() const noexcept { return T_flange_camera_; }
@@ -65,7 +72,7 @@ class Renderer {
   Eigen::Vector2d blur_vector_px(const Eigen::Isometry3d& T_base_flange) const;
 
  private:
-  void render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, double travel_m) const;
+  void render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, double travel_m);
   void render_checkerboard(cv::Mat& img, const Eigen::Isometry3d& T_base_camera);
   void render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, const Fruit& f,
                     const Eigen::Vector3d& centre_base_m, RenderTruth* truth) const;
@@ -86,9 +93,11 @@ class Renderer {
   cv::Mat belt_texture_;                ///< CV_8UC3; rows = across (w), cols = along (s), wraps along s
   double texel_m_ = 0.0005;
   int texture_cols_log2_ = 12;
-  std::vector<std::int8_t> noise_;      ///< pre-drawn N(0, σ) samples, rounded
+  std::vector<std::uint8_t> noise_pos_;  ///< pre-drawn N(0, σ) samples, rounded: max(0, x)
+  std::vector<std::uint8_t> noise_neg_;  ///< ... and max(0, −x)
   std::vector<float> scratch_;          ///< board coordinates of a bounding box
   cv::Mat blur_tmp_;
+  std::vector<float> belt_row_s_, belt_row_w_, belt_row_l_;  ///< per-row scratch of render_belt
 };
 
 }  // namespace softpick::sim

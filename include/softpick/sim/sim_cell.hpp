@@ -12,7 +12,9 @@
 // Held fruit: a captured fruit leaves the World (removed with reason "grasped",
 // so the camera no longer renders it) and lives in the gripper until released.
 // A released fruit (picked, damaged or dropped) does not come back. A knocked
-// fruit stays where it was. Fruit seen = fruit spawned (the highest fruit id).
+// fruit is shoved away from the gripper axis by 2–5 cm (horizontally, its
+// direction jittered; seeded by the run seed and the fruit id, so deterministic)
+// and stays on the belt between the rails. Fruit seen = fruit spawned (the highest fruit id).
 //
 // The gripper's tool length (SoftGripperParams::tool_length_m, 0.12 m by
 // default) is the TCP offset the controller's plan must use.
@@ -66,6 +68,8 @@ class CellModel {
     std::string type;
   };
   void on_removed(const RemovedFruit& r);
+  /// A knocked fruit: shoved away from the gripper axis (see the file comment).
+  void push_aside(std::uint64_t fruit_id, const Eigen::Vector3d& grasp_point_m);
 
   World world_;
   SoftGripper gripper_;
@@ -74,6 +78,7 @@ class CellModel {
   std::uint64_t max_id_seen_ = 0;
   std::optional<GraspInfo> held_grasp_;
   std::vector<GraspCandidate> candidates_;  // reused every step
+  std::uint32_t seed_;
 };
 
 struct SimCellOptions {

@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "softpick/arm/rtde/protocol.hpp"
@@ -53,6 +54,9 @@ struct SimArmSnapshot {
   int program_state = 0;
   int ack_sequence = 0;
   int watchdog_trips = 0;
+  /// While servo_linear runs: the target it tracked in this cycle (the pose
+  /// registers as read by the program), base → flange.
+  std::optional<Eigen::Isometry3d> servo_target;
 };
 
 class SimController {

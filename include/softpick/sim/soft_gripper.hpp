@@ -82,8 +82,10 @@ struct SoftGripperParams {
   std::vector<MonotoneTable::Point> closure_table{{0, 0}, {10, 6}, {20, 14}, {30, 22}, {40, 29}, {50, 35}};
   double capture_radius_m = 0.015;    ///< fruit centre to gripper axis, at closure [m]
   double height_tolerance_m = 0.012;  ///< fingertips to fruit mid-height, at closure [m]
-  /// Fruit diameter [mm] → highest pressure it survives [kPa]; monotone.
-  std::vector<MonotoneTable::Point> damage_table{{35, 30}, {45, 45}, {60, 60}, {80, 90}};
+  /// Fruit diameter [mm] → highest pressure it survives [kPa]; monotone. With
+  /// one on/off valve a held fruit sees the full supply (50 kPa), so every fruit
+  /// the scenes use (≥ 45 mm) survives it, while fruit under ~40 mm does not.
+  std::vector<MonotoneTable::Point> damage_table{{30, 35}, {40, 48}, {45, 55}, {60, 70}, {80, 100}};
   double max_hold_accel_m_s2 = 30.0;  ///< a held fruit slips above this flange acceleration [m/s²]
 };
 

@@ -72,12 +72,12 @@ class ModbusTransport final : public ArmTransport {
     return latest_;
   }
 
+  // Two requests, payload (pose, speed, acceleration, watchdog) first, then code,
+  // sequence and heartbeat: the script reads the payload when it sees a new
+  // sequence, so the sequence must not land before the payload it announces.
   void write(const CommandBlock& b) override {
-    std::array<std::uint16_t, regs::kMbWatchdogTimeoutMs - regs::kMbCommandCode + 1> r{};
-    auto at = [&](int reg) -> std::uint16_t& { return r[static_cast<std::size_t>(reg - regs::kMbCommandCode)]; };
-    at(regs::kMbCommandCode) = static_cast<std::uint16_t>(b.code);
-    at(regs::kMbSequence) = static_cast<std::uint16_t>(b.sequence & 0xFFFF);
-    at(regs::kMbHeartbeat) = static_cast<std::uint16_t>(b.heartbeat & 0xFFFF);
+    std::array<std::uint16_t, regs::kMbWatchdogTimeoutMs - regs::kMbPoseFirst + 1> r{};
+    auto at = [&](int reg) -> std::uint16_t& { return r[static_cast<std::size_t>(reg - regs::kMbPoseFirst)]; };
     const auto pose = modbus::command_registers_from_pose(b.target);
     for (std::size_t i = 0; i < pose.size(); ++i) at(regs::kMbPoseFirst + static_cast<int>(i)) = pose[i];
     const auto speed = modbus::registers_from_int32(modbus::micro_from_value(b.speed, "speed"));
@@ -87,9 +87,26 @@ class ModbusTransport final : public ArmTransport {
     at(regs::kMbAcceleration) = accel[0];
     at(regs::kMbAcceleration + 1) = accel[1];
     at(regs::kMbWatchdogTimeoutMs) = static_cast<std::uint16_t>(std::clamp(b.watchdog_timeout_ms, 0, 65535));
+    const std::array<std::uint16_t, regs::kMbHeartbeat - regs::kMbCommandCode + 1> head{
+        static_cast<std::uint16_t>(b.code), static_cast<std::uint16_t>(b.sequence & 0xFFFF),
+        static_cast<std::uint16_t>(b.heartbeat & 0xFFFF)};
+    static_assert(regs::kMbSequence == regs::kMbCommandCode + 1 && regs::kMbHeartbeat == regs::kMbCommandCode + 2);
+    static_assert(regs::kMbPoseFirst == regs::kMbHeartbeat + 1);
     std::lock_guard io(io_mutex_);
     if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
-    client_.write_registers(regs::kMbCommandCode, r);
+    client_.write_registers(regs::kMbPoseFirst, r);
+    client_.write_registers(regs::kMbCommandCode, head);
+  }
+
+  // The pose registers alone, each int32 high word first (ascending registers in
+  // one request), which is what the script's hi-lo-hi read (mb_read_int32)
+  // assumes; a read it finds torn keeps the previous target for that cycle.
+  // Unchanged values are rewritten too: that is harmless to the reader.
+  void write_target(const CommandBlock& b) override {
+    const auto pose = modbus::command_registers_from_pose(b.target);
+    std::lock_guard io(io_mutex_);
+    if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
+    client_.write_registers(regs::kMbPoseFirst, pose);
   }
 
  private:

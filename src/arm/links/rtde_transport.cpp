@@ -92,6 +92,10 @@ class RtdeTransport final : public ArmTransport {
     client_->send(inputs_, v);
   }
 
+  // One RTDE input package is applied whole, so the full block (same sequence)
+  // is as good as the pose alone and needs no second recipe.
+  void write_target(const CommandBlock& b) override { write(b); }
+
  private:
   static ArmState to_state(const OutputPackage& p) {
     ArmState s;

@@ -1,0 +1,63 @@
+#include "softpick/sim/servo_step.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "softpick/core/errors.hpp"
+#include "softpick/core/pose.hpp"
+
+namespace softpick::sim {
+
+LinearServo::LinearServo(const UrKinematics& kinematics, const JointVector& q_start_rad, double speed_m_s,
+                         double max_rot_speed_rad_s, double max_joint_speed_rad_s)
+    : kin_(kinematics),
+      speed_m_s_(speed_m_s),
+      max_rot_speed_rad_s_(max_rot_speed_rad_s),
+      max_joint_speed_rad_s_(max_joint_speed_rad_s) {
+  if (!std::isfinite(speed_m_s) || !(speed_m_s > 0) || !std::isfinite(max_rot_speed_rad_s) ||
+      !(max_rot_speed_rad_s > 0) || std::isnan(max_joint_speed_rad_s) || !(max_joint_speed_rad_s > 0))
+    throw InputError(fmt::format("servo: speed {} m/s, rotation speed {} rad/s and joint speed {} rad/s must be > 0 "
+                                 "(the first two finite)",
+                                 speed_m_s, max_rot_speed_rad_s, max_joint_speed_rad_s));
+  state_.pose = kin_.forward(q_start_rad);
+  state_.q_rad = q_start_rad;
+  state_.qd_rad_s = JointVector{};
+}
+
+const MotionSample& LinearServo::step(const Eigen::Isometry3d& target, double dt_s) {
+  if (!std::isfinite(dt_s) || !(dt_s > 0)) throw InputError(fmt::format("servo: dt = {} s must be finite and > 0", dt_s));
+  if (!target.matrix().allFinite()) throw GeometryError("servo: target pose is not finite");
+  const auto segment = CartesianSegment::between(state_.pose, target);
+  const double dist_m = segment.length_m();
+  const double ang_rad = segment.angle_rad();
+  // One fraction for both, as the script: the tighter of the two limits wins.
+  double alpha = 1.0;
+  if (dist_m > speed_m_s_ * dt_s) alpha = speed_m_s_ * dt_s / dist_m;
+  if (ang_rad > max_rot_speed_rad_s_ * dt_s) alpha = std::min(alpha, max_rot_speed_rad_s_ * dt_s / ang_rad);
+  const Eigen::Isometry3d next_pose = alpha < 1.0 ? segment.at(alpha) : target;
+  const JointVector q_prev = *state_.q_rad;
+  const IkResult ik = kin_.try_closest_ik(next_pose, q_prev);
+  if (!ik)
+    throw GeometryError(fmt::format("servo: next pose {} has no IK solution: {}",
+                                    format_ur_pose(ur_pose_from_isometry(next_pose)), ik.reason));
+  MotionSample next;
+  next.pose = next_pose;
+  next.linear_velocity_m_s = segment.translation_m() * (alpha / dt_s);
+  next.angular_velocity_rad_s = segment.rotation_vector_rad() * (alpha / dt_s);
+  JointVector qd{};
+  for (std::size_t j = 0; j < 6; ++j) {
+    qd[j] = ((*ik.q_rad)[j] - q_prev[j]) / dt_s;
+    if (!(std::abs(qd[j]) <= max_joint_speed_rad_s_))
+      throw GeometryError(fmt::format("servo: next pose {} needs joint {} at {:.2f} rad/s > {:.2f} rad/s (singularity)",
+                                      format_ur_pose(ur_pose_from_isometry(next_pose)), j + 1, qd[j],
+                                      max_joint_speed_rad_s_));
+  }
+  next.q_rad = *ik.q_rad;
+  next.qd_rad_s = qd;
+  state_ = next;
+  return state_;
+}
+
+}  // namespace softpick::sim
