@@ -17,8 +17,8 @@ arm:
   heartbeat_period_s: 0.05
   watchdog_timeout_s: 0.5
   connect_timeout_s: 2.0
-  max_speed_m_s: 0.5
-  max_acceleration_m_s2: 2.0
+  max_speed_m_s: 1.0
+  max_acceleration_m_s2: 3.0
   max_joint_speed_rad_s: 1.5
   max_joint_acceleration_rad_s2: 3.0
   workspace_min_m: [-0.70, -0.80, -0.02]
@@ -71,8 +71,8 @@ picking:
   grasp_offset_m: 0.0
   lift_height_m: 0.12
   bin_pose: [0.30, 0.05, 0.30, 3.14159265, 0.0, 0.0]
-  speed_m_s: 0.5
-  acceleration_m_s2: 2.0
+  speed_m_s: 0.8
+  acceleration_m_s2: 2.5
   descent_speed_m_s: 0.25
   servo_speed_m_s: 0.6
   min_diameter_mm: 40
@@ -89,8 +89,9 @@ picking:
   window_min_x_m: -0.35
   window_max_x_m: 0.35
   tracking:
-    process_noise_m_s2: 0.05
+    process_noise_m_s2: 0.001   # fruit ride the belt: hardly any acceleration
     measurement_noise_m: 0.0015
     gate_m: 0.03
     min_hits: 2
+    max_velocity_sigma_m_s: 0.01
     max_missed_frames: 8

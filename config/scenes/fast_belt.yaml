@@ -17,8 +17,10 @@ belt:
   encoder_counts_per_m: 10000
   colour_bgr: [60, 135, 50]
 fruit:
-  spawn_interval_s: 0.8
-  spawn_jitter: 0.3
+  # One arm picks about 15 fruit a minute (a ~4 s cycle): arrivals are spaced so a
+  # single cell can keep up; config/scenes/crowded_belt.yaml is the overload case.
+  spawn_interval_s: 6.0
+  spawn_jitter: 0.2
   squash_max: 0.08
   lateral_spread_m: 0.10
   touching_probability: 0.1

@@ -17,7 +17,9 @@ belt:
   encoder_counts_per_m: 10000
   colour_bgr: [60, 135, 50]
 fruit:
-  spawn_interval_s: 2.0
+  # One arm picks about 15 fruit a minute (a ~4 s cycle): arrivals are spaced so a
+  # single cell can keep up; config/scenes/crowded_belt.yaml is the overload case.
+  spawn_interval_s: 5.0
   spawn_jitter: 0.3
   squash_max: 0.08
   lateral_spread_m: 0.10

@@ -14,6 +14,10 @@ namespace {
 // Below this speed a track is treated as lying still for pruning: it has no
 // downstream end to pass.
 constexpr double kStillSpeed_m_s = 0.002;
+// Tracks with this many frames inform the belt estimate.
+constexpr int kBeltMinHits = 6;
+// A new track on a known belt: velocity σ at least this (a fruit may roll a little).
+constexpr double kNewTrackBeltSigma_m_s = 0.005;
 
 Eigen::Matrix4d transition(double dt_s) {
   Eigen::Matrix4d F = Eigen::Matrix4d::Identity();
@@ -165,9 +169,14 @@ std::vector<int> FruitTracker::update(double t_s, const std::vector<FruitObserva
     const FruitObservation& obs = observations[j];
     FruitTrack track;
     track.id = next_id_++;
-    track.state << obs.position_m.x(), obs.position_m.y(), config_.belt_velocity_prior_m_s[0],
-        config_.belt_velocity_prior_m_s[1];
-    const double sv2 = config_.initial_speed_sigma_m_s * config_.initial_speed_sigma_m_s;
+    // A new fruit rides the belt: start from the belt's velocity when it is
+    // known (with a little slack for a fruit rolling on it), else the prior.
+    const Eigen::Vector2d v0 = belt_velocity_ ? *belt_velocity_
+                                              : Eigen::Vector2d(config_.belt_velocity_prior_m_s[0],
+                                                                config_.belt_velocity_prior_m_s[1]);
+    const double sv = belt_velocity_ ? std::max(belt_sigma_m_s_, kNewTrackBeltSigma_m_s) : config_.initial_speed_sigma_m_s;
+    track.state << obs.position_m.x(), obs.position_m.y(), v0.x(), v0.y();
+    const double sv2 = sv * sv;
     track.covariance = Eigen::Vector4d(r, r, sv2, sv2).asDiagonal();
     track.z_m = obs.position_m.z();
     track.diameter_mm = obs.diameter_mm;
@@ -178,7 +187,30 @@ std::vector<int> FruitTracker::update(double t_s, const std::vector<FruitObserva
     ids[j] = track.id;
     tracks_.push_back(std::move(track));
   }
+  update_belt_estimate();
   return ids;
+}
+
+void FruitTracker::update_belt_estimate() {
+  // Inverse-variance weighted mean of the velocities of tracks seen in this
+  // frame with enough history; knocked or rolling fruit are rare enough that a
+  // plain weighted mean serves.
+  Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+  double weight = 0;
+  for (const auto& track : tracks_) {
+    if (track.hits < kBeltMinHits || track.missed > 0) continue;
+    const double var = std::max(track.covariance(2, 2), track.covariance(3, 3));
+    if (!(var > 0)) continue;
+    sum += track.velocity_m_s() / var;
+    weight += 1 / var;
+  }
+  if (weight <= 0) return;
+  belt_velocity_ = sum / weight;
+  belt_sigma_m_s_ = std::sqrt(1 / weight);
+}
+
+double FruitTrack::velocity_sigma_m_s() const {
+  return std::sqrt(std::max(covariance(2, 2), covariance(3, 3)));
 }
 
 void FruitTracker::prune(double t_s) {
@@ -201,6 +233,7 @@ std::vector<const FruitTrack*> FruitTracker::pickable(double t_s) const {
   std::vector<const FruitTrack*> out;
   for (const auto& track : tracks_) {
     if (track.hits < config_.min_hits || track.attempts >= max_attempts_) continue;
+    if (track.velocity_sigma_m_s() > config_.max_velocity_sigma_m_s) continue;
     const double x = track.position_at(t_s).x();
     if (x >= window_min_x_m_ && x <= window_max_x_m_) out.push_back(&track);
   }

@@ -99,7 +99,8 @@ std::variant<GraspPlan, PlanRejection> GraspPlanner::plan(const FruitTrack& trac
   plan.diameter_mm = track.diameter_mm;
   plan.inflate_s = picking_.grasp_for(track.diameter_mm).inflate_s;
   plan.fruit_at_plan_m = track.position_at(now_s);
-  plan.moving = track.velocity_m_s().norm() > kMovingSpeed_m_s;
+  // Moving only when the speed is clearly not estimation noise (3 σ).
+  plan.moving = track.velocity_m_s().norm() > std::max(kMovingSpeed_m_s, 3 * track.velocity_sigma_m_s());
   // A still fruit's velocity is noise: plan it as fixed so the poses do not drift.
   plan.belt_velocity_m_s = plan.moving ? Eigen::Vector2d(track.velocity_m_s()) : Eigen::Vector2d::Zero();
   plan.tool_length_m = picking_.tool_length_m;

@@ -137,6 +137,7 @@ TrackingConfig read_tracking(const YamlMap& m) {
   t.initial_speed_sigma_m_s = m.number_or("initial_speed_sigma_m_s", t.initial_speed_sigma_m_s, 1e-6, 10);
   t.gate_m = m.number_or("gate_m", t.gate_m, 1e-4, 1);
   t.min_hits = m.integer_or("min_hits", t.min_hits, 1, 100);
+  t.max_velocity_sigma_m_s = m.number_or("max_velocity_sigma_m_s", t.max_velocity_sigma_m_s, 1e-4, 10);
   t.max_missed_frames = m.integer_or("max_missed_frames", t.max_missed_frames, 1, 1000);
   t.belt_velocity_prior_m_s = m.fixed_numbers_or<2>("belt_velocity_prior_m_s", t.belt_velocity_prior_m_s);
   m.finish();

@@ -25,6 +25,7 @@ TrackingConfig belt_config() {
   TrackingConfig c;
   c.process_noise_m_s2 = kBeltProcessNoise;
   c.measurement_noise_m = kNoise_m;
+  c.max_velocity_sigma_m_s = 1.0;  // these tests are about association and windows, not the velocity gate
   return c;
 }
 
@@ -93,7 +94,8 @@ TEST(FruitTracker, DefaultNoiseCovarianceMatchesScatter) {
   // Fruit whose true motion follows the filter's own model (white-noise
   // acceleration, q = process_noise², sampled exactly per frame): the filter's
   // velocity and position variances must then match the scatter of its errors.
-  TrackingConfig config;  // the default process noise, 0.05 m/s²/√Hz
+  TrackingConfig config;
+  config.process_noise_m_s2 = 0.05;  // a loose filter, whose steady state is worked out below
   config.initial_speed_sigma_m_s = 0.05;  // true start speeds drawn from it stay inside the gate
   const double q = config.process_noise_m_s2 * config.process_noise_m_s2, dt = kFrame_s;
   // Cholesky factor of one axis' [[dt³/3, dt²/2], [dt²/2, dt]]·q.
@@ -298,6 +300,36 @@ TEST(FruitTracker, RejectsBadInput) {
   EXPECT_THROW(tracker.update(0.5, {o}, kAlwaysInView), InputError);
   o.position_m.x() = std::nan("");
   EXPECT_THROW(tracker.update(2.0, {o}, kAlwaysInView), InputError);
+}
+
+TEST(FruitTracker, ColdVelocityGatesPickingAndTheBeltEstimateWarmsNewTracks) {
+  TrackingConfig c = belt_config();
+  c.max_velocity_sigma_m_s = 0.01;
+  c.min_hits = 2;
+  FruitTracker tracker(c, -0.35, 0.35);
+  std::mt19937 rng(77);
+  const double dt = 1.0 / 30, v = 0.1;
+  // The first fruit: its velocity starts unknown (σ 0.5 m/s) and needs frames.
+  int frames_to_pickable = -1;
+  for (int k = 0; k < 40; ++k) {
+    tracker.update(k * dt, {observe({-0.2 + v * k * dt, -0.4, 0.03}, rng)}, kAlwaysInView);
+    if (frames_to_pickable < 0 && !tracker.pickable(k * dt).empty()) frames_to_pickable = k + 1;
+  }
+  EXPECT_GT(frames_to_pickable, c.min_hits) << "a cold track must not be offered after min_hits frames";
+  ASSERT_TRUE(tracker.belt_velocity().has_value());
+  EXPECT_NEAR(tracker.belt_velocity()->x(), v, 0.005);
+  EXPECT_NEAR(tracker.belt_velocity()->y(), 0.0, 0.005);
+  // A second fruit arriving now starts at the belt's velocity: pickable after min_hits.
+  const double t0 = 40 * dt;
+  for (int k = 0; k < c.min_hits; ++k) {
+    const double t = t0 + k * dt;
+    tracker.update(t, {observe({-0.2 + v * (t - 40 * dt) + v * 40 * dt, -0.4, 0.03}, rng),
+                       observe({-0.2 + v * (t - t0), -0.3, 0.03}, rng)},
+                   kAlwaysInView);
+  }
+  const auto pickable = tracker.pickable(t0 + (c.min_hits - 1) * dt);
+  EXPECT_EQ(pickable.size(), 2u);
+  for (const auto* track : pickable) EXPECT_NEAR(track->velocity_m_s().x(), v, 0.02);
 }
 
 }  // namespace

@@ -32,6 +32,8 @@ FruitTrack make_track(int id, const Eigen::Vector3d& p, const Eigen::Vector2d& v
   t.diameter_mm = diameter_mm;
   t.first_seen_s = t.last_update_s = t_s;
   t.hits = 5;
+  // A well-established track: 1 mm and 1 mm/s (1 σ).
+  t.covariance = Eigen::Vector4d(1e-6, 1e-6, 1e-6, 1e-6).asDiagonal();
   return t;
 }
 

@@ -44,6 +44,8 @@ struct FruitTrack {
   /// Predicted centre at robot time t_s (z = z_m).
   Eigen::Vector3d position_at(double t_s) const;
   Eigen::Vector2d velocity_m_s() const { return state.tail<2>(); }
+  /// 1-σ velocity uncertainty (the larger of the two axes) [m/s].
+  double velocity_sigma_m_s() const;
   /// 1-σ position uncertainty (sqrt of the largest eigenvalue of the predicted xy covariance) [m].
   double position_sigma_at(double t_s, double process_noise_m_s2) const;
 };
@@ -68,8 +70,17 @@ class FruitTracker {
   /// Records an attempt on the track (it is never offered again once at max attempts).
   void mark_attempted(int id);
   const TrackingConfig& config() const noexcept { return config_; }
+  /// The belt's velocity, estimated from the well-established tracks (all fruit
+  /// ride the same belt), and its 1-σ uncertainty; nullopt until there is one.
+  /// New tracks start from it, so on a known belt a fruit is pickable after
+  /// min_hits frames instead of the many a cold velocity estimate needs.
+  std::optional<Eigen::Vector2d> belt_velocity() const noexcept { return belt_velocity_; }
+  double belt_velocity_sigma_m_s() const noexcept { return belt_sigma_m_s_; }
 
  private:
+  void update_belt_estimate();
+  std::optional<Eigen::Vector2d> belt_velocity_;
+  double belt_sigma_m_s_ = 0;
   TrackingConfig config_;
   double window_min_x_m_, window_max_x_m_;
   int max_attempts_;

@@ -82,11 +82,13 @@ struct GraspTableRow {
 
 /// Constant-velocity Kalman tracking of fruit on the belt (base x–y).
 struct TrackingConfig {
-  double process_noise_m_s2 = 0.05;   ///< white-acceleration spectral density √q [m/s²/√Hz]
+  double process_noise_m_s2 = 0.001;  ///< white-acceleration spectral density √q [m/s²/√Hz]
   double measurement_noise_m = 0.0015;///< σ of a localised fruit centre [m]
   double initial_speed_sigma_m_s = 0.5; ///< σ of a new track's velocity [m/s]
   double gate_m = 0.03;               ///< max distance prediction → detection to associate [m]
   int min_hits = 2;                   ///< frames before a track may be picked
+  /// A track may be picked only once its velocity is known this well (1 σ) [m/s].
+  double max_velocity_sigma_m_s = 0.01;
   int max_missed_frames = 8;          ///< frames in view without a detection before a track is dropped
   /// Prior belt velocity in base x–y [m/s] (new tracks start with it); [0, 0] when unknown.
   std::array<double, 2> belt_velocity_prior_m_s{0.0, 0.0};

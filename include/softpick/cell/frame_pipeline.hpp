@@ -1,0 +1,62 @@
+#pragma once
+// What the cell does with one frame, shared by `softpick run` and `softpick
+// dry-run` so both detect, localise, track and plan identically: detect the
+// fruit, back-project each centroid with the fixed-height model using the
+// flange pose at the frame's capture instant, fold the observations into the
+// tracker and choose a grasp among the pickable tracks.
+#include <Eigen/Geometry>
+#include <optional>
+#include <vector>
+
+#include "softpick/camera/camera.hpp"
+#include "softpick/cell/fruit_tracker.hpp"
+#include "softpick/cell/grasp_planner.hpp"
+#include "softpick/config/cell_config.hpp"
+#include "softpick/vision/detector.hpp"
+#include "softpick/vision/fruit_localizer.hpp"
+
+namespace softpick {
+
+struct FrameResult {
+  double robot_time_s = 0;                     ///< capture instant
+  Eigen::Isometry3d T_base_flange = Eigen::Isometry3d::Identity();  ///< at capture
+  std::vector<DetectedFruit> detections;
+  std::vector<std::optional<FruitObservation>> observations;  ///< per detection; nullopt: could not be localised
+  std::vector<int> track_ids;                  ///< per detection; 0 when not localised
+  std::vector<std::string> localisation_errors;///< one per detection that could not be localised
+  std::optional<GraspPlan> plan;               ///< the chosen grasp, if any
+  std::vector<PlanRejection> rejections;
+  double detect_s = 0, localise_s = 0, track_s = 0, plan_s = 0;  ///< compute time per stage [s]
+};
+
+class FramePipeline {
+ public:
+  /// The tracker's window and attempts come from the picking config.
+  FramePipeline(const CellConfig& config, FruitLocalizer localizer, int max_attempts = 1);
+
+  /// Detects, localises and tracks (no planning).
+  FrameResult perceive(const cv::Mat& bgr, double robot_time_s, const Eigen::Isometry3d& T_base_flange);
+  /// Chooses a grasp among the pickable tracks, starting at now_s from `from`.
+  void plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from) const;
+
+  /// Whether a base-frame point projects inside the frame taken from T_base_flange.
+  bool in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange, double margin_px = 10) const;
+
+  FruitTracker& tracker() noexcept { return tracker_; }
+  const FruitTracker& tracker() const noexcept { return tracker_; }
+  const GraspPlanner& planner() const noexcept { return planner_; }
+  const FruitLocalizer& localizer() const noexcept { return localizer_; }
+
+ private:
+  DetectorSettings detector_;
+  FruitLocalizer localizer_;
+  FruitTracker tracker_;
+  GraspPlanner planner_;
+  int width_px_, height_px_;
+};
+
+/// Loads intrinsics and hand–eye named by the config and builds the localiser.
+/// Throws CalibrationError naming the file and key.
+FruitLocalizer localizer_from_config(const CellConfig& config);
+
+}  // namespace softpick

@@ -1,0 +1,92 @@
+#include "softpick/cell/frame_pipeline.hpp"
+
+#include <chrono>
+
+#include "softpick/calib/calibration_files.hpp"
+#include "softpick/core/errors.hpp"
+
+namespace softpick {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+}  // namespace
+
+FruitLocalizer localizer_from_config(const CellConfig& config) {
+  const CameraIntrinsics intrinsics = load_intrinsics(config.camera.intrinsics_file);
+  const HandEyeCalibration hand_eye = load_hand_eye(config.camera.hand_eye_file);
+  return FruitLocalizer(PinholeCamera(intrinsics), hand_eye.T_flange_camera, config.back_projection);
+}
+
+FramePipeline::FramePipeline(const CellConfig& config, FruitLocalizer localizer, int max_attempts)
+    : detector_(config.vision),
+      localizer_(std::move(localizer)),
+      tracker_(config.picking.tracking, config.picking.window_min_x_m, config.picking.window_max_x_m, max_attempts),
+      planner_(config.picking, config.arm, config.valve.inflate_time_s, config.look_pose),
+      width_px_(localizer_.camera().intrinsics().image_width_px),
+      height_px_(localizer_.camera().intrinsics().image_height_px) {}
+
+bool FramePipeline::in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange,
+                            double margin_px) const {
+  const Eigen::Vector3d p_camera = (T_base_flange * localizer_.T_flange_camera()).inverse() * p_base_m;
+  if (p_camera.z() <= 1e-3) return false;
+  const Eigen::Vector2d px = localizer_.camera().project(p_camera);
+  return px.x() >= margin_px && px.y() >= margin_px && px.x() < width_px_ - margin_px &&
+         px.y() < height_px_ - margin_px;
+}
+
+FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, const Eigen::Isometry3d& T_base_flange) {
+  FrameResult r;
+  r.robot_time_s = robot_time_s;
+  r.T_base_flange = T_base_flange;
+
+  auto t0 = Clock::now();
+  r.detections = detect_fruit(bgr, detector_);
+  r.detect_s = seconds_since(t0);
+
+  t0 = Clock::now();
+  const Eigen::Isometry3d T_base_camera = T_base_flange * localizer_.T_flange_camera();
+  const Eigen::Isometry3d T_camera_base = T_base_camera.inverse();
+  const double fx = localizer_.camera().intrinsics().fx_px;
+  std::vector<FruitObservation> observations;
+  std::vector<std::size_t> detection_of;  // observation → detection index
+  r.observations.resize(r.detections.size());
+  r.track_ids.assign(r.detections.size(), 0);
+  for (std::size_t i = 0; i < r.detections.size(); ++i) {
+    const DetectedFruit& d = r.detections[i];
+    try {
+      FruitObservation o;
+      o.pixel = {d.u_px, d.v_px};
+      o.position_m = localizer_.locate(o.pixel, T_base_flange);
+      // Size from the equivalent diameter at the fruit's depth (pinhole scale).
+      const double depth_m = (T_camera_base * o.position_m).z();
+      o.diameter_mm = d.diameter_px * depth_m / fx * 1e3;
+      o.score = d.score;
+      r.observations[i] = o;
+      observations.push_back(o);
+      detection_of.push_back(i);
+    } catch (const GeometryError& e) {
+      r.localisation_errors.push_back(e.what());
+    }
+  }
+  r.localise_s = seconds_since(t0);
+
+  t0 = Clock::now();
+  const auto ids = tracker_.update(robot_time_s, observations, [&](const Eigen::Vector3d& p) {
+    return in_view(p, T_base_flange);
+  });
+  for (std::size_t k = 0; k < ids.size(); ++k) r.track_ids[detection_of[k]] = ids[k];
+  tracker_.prune(robot_time_s);
+  r.track_s = seconds_since(t0);
+  return r;
+}
+
+void FramePipeline::plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from) const {
+  const auto t0 = Clock::now();
+  result.rejections.clear();
+  result.plan = planner_.choose(tracker_.pickable(now_s), now_s, from, &result.rejections);
+  result.plan_s = seconds_since(t0);
+}
+
+}  // namespace softpick

@@ -1,0 +1,721 @@
+#include "softpick/cell/picking_cell.hpp"
+
+#include <fmt/format.h>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <fstream>
+#include <map>
+#include <thread>
+#include <variant>
+
+#include "softpick/camera/session_recorder.hpp"
+#include "softpick/cell/frame_report.hpp"
+#include "softpick/core/errors.hpp"
+
+namespace softpick {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_between(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+std::string iso_utc_now() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+double median_of(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double percentile_of(std::vector<double> v, double q) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const auto rank = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size())));
+  return v[std::clamp<std::size_t>(rank, 1, v.size()) - 1];
+}
+
+/// Why the current step cannot go on, and whether the cell may recover from it.
+struct Fault {
+  enum class Kind { recoverable, fatal, skip_target } kind = Kind::recoverable;
+  std::string reason;
+};
+
+/// Thrown inside the loop when the operator asked to stop mid-motion.
+struct StopRequested {};
+/// Thrown by DETECT when frames keep failing to arrive: the camera needs a recovery.
+struct CameraFault {
+  std::string reason;
+};
+
+/// The servo's target is sent this far ahead of the newest state, so the arm
+/// does not trail the fruit by the link's delay (one RTDE period + the PC's reaction).
+constexpr double kServoLeadS = 0.004;
+/// Vent pulse that lowers the pressure when the feedback stage asks for less.
+constexpr double kReducePressureVentS = 0.004;
+
+}  // namespace
+
+struct PickingCell::Impl {
+  Impl(PickingCell& owner, const CellConfig& config, Arm& arm, Valve& valve, Camera& camera,
+       const PoseHistory& history, PickingCellOptions options)
+      : self(owner),
+        config(config),
+        arm(arm),
+        valve(valve),
+        camera(camera),
+        history(history),
+        options(std::move(options)),
+        look(isometry_from_ur_pose(config.look_pose)) {
+    if (!this->options.feedback) this->options.feedback = &no_feedback;
+  }
+
+  PickingCell& self;
+  const CellConfig& config;
+  Arm& arm;
+  Valve& valve;
+  Camera& camera;
+  const PoseHistory& history;
+  PickingCellOptions options;
+  Eigen::Isometry3d look;
+  NoGraspFeedback no_feedback;
+  std::optional<FramePipeline> pipeline;
+  std::unique_ptr<PickLog> pick_log;
+
+  RunSummary summary;
+  std::vector<double> cycle_starts_s;       // wall seconds since loop start, per attempt
+  std::vector<double> ideal_cycles_s;
+  std::vector<double> frame_to_command_ms;
+  Clock::time_point loop_start{};
+  int consecutive_recoveries = 0;
+  int consecutive_missing_frames = 0;
+
+  // The attempt in progress (for the pick log) and the one awaiting verification.
+  std::optional<FrameResult> last_frame;
+  std::optional<GraspPlan> pending_verification;
+  std::map<std::string, double> state_s;    // per state, for the current attempt
+  Clock::time_point state_entered = Clock::now();
+
+  CellStateMachine& sm() { return self.sm_; }
+  bool stopping() const { return self.stop_requested(); }
+
+  void go(CellState to, const std::string& reason) {
+    const auto now = Clock::now();
+    state_s[to_string(sm().state())] += seconds_between(state_entered, now);
+    state_entered = now;
+    sm().go(to, reason, robot_now());
+    if (options.on_transition) options.on_transition(sm().history().back());
+  }
+
+  // ---- the arm's clock and pose ---------------------------------------------------
+
+  /// Robot time now, from the newest state and the time since it arrived.
+  double robot_now() const {
+    const auto s = arm.state();
+    if (!s) return 0;
+    return s->robot_time_s + seconds_between(s->received, Clock::now());
+  }
+
+  Eigen::Isometry3d current_flange() const {
+    const auto s = arm.state();
+    if (!s) throw LinkError(fmt::format("{}: no arm state", arm.describe()));
+    return isometry_from_ur_pose(s->tcp_pose);
+  }
+
+  // ---- motion ------------------------------------------------------------------------
+
+  std::int32_t send(regs::CommandCode code, const Eigen::Isometry3d& target, double speed, double accel) {
+    MotionCommand c;
+    c.code = code;
+    c.target = ur_pose_from_isometry(target);
+    c.speed = speed;
+    c.acceleration = accel;
+    return arm.commander().send(c);
+  }
+
+  /// Waits for a command in short slices so an operator stop is seen at once.
+  void wait_done(std::int32_t sequence, const char* what) {
+    const auto deadline = Clock::now() + std::chrono::duration<double>(config.picking.command_timeout_s);
+    for (;;) {
+      if (stopping()) throw StopRequested{};
+      try {
+        arm.commander().wait_until_done(sequence, 0.1);
+        return;
+      } catch (const TimeoutError&) {
+        if (Clock::now() > deadline)
+          throw TimeoutError(fmt::format("{}: the arm did not finish within {} s", what,
+                                         config.picking.command_timeout_s),
+                             config.picking.command_timeout_s);
+      }
+    }
+  }
+
+  void move_linear(const Eigen::Isometry3d& target, double speed, const char* what) {
+    const double accel = std::min(config.picking.acceleration_m_s2, config.arm.max_acceleration_m_s2);
+    wait_done(send(regs::CommandCode::move_linear, target, std::min(speed, config.arm.max_speed_m_s), accel), what);
+  }
+
+  void move_to_look_pose() {
+    // From far away (start-up, after a recovery) a joint move is safer than a
+    // straight line through the workspace.
+    const double distance_m = (current_flange().translation() - look.translation()).norm();
+    if (distance_m > 0.3) {
+      wait_done(send(regs::CommandCode::move_joint, look, std::min(1.0, config.arm.max_joint_speed_rad_s),
+                     std::min(2.0, config.arm.max_joint_acceleration_rad_s2)),
+                "move to the look pose");
+    } else if (distance_m > 1e-4) {
+      move_linear(look, config.picking.speed_m_s, "move to the look pose");
+    }
+  }
+
+  /// Sleeps until the robot clock reaches t_s (or stop).
+  void wait_until_robot_time(double t_s) {
+    while (robot_now() < t_s) {
+      if (stopping()) throw StopRequested{};
+      arm.wait_for_next_state(0.05);
+    }
+  }
+
+  // ---- safety ---------------------------------------------------------------------
+
+  /// Arm stopped and valve in its safe state, whatever happened before. Never throws.
+  void enter_safe_state(const std::string& why) noexcept {
+    arm.commander().stop(config.arm.max_acceleration_m_s2);
+    const bool valve_safe = valve.enter_safe_state();
+    spdlog::warn("safe state ({}): arm stopped, valve {}{}", why, to_string(valve.safe_state()),
+                 valve_safe ? "" : " — the valve could NOT be driven to its safe state");
+  }
+
+  // ---- INIT ------------------------------------------------------------------------
+
+  void init() {
+    pipeline.emplace(config, localizer_from_config(config), options.max_attempts_per_fruit);
+    if (!options.pick_log_file.empty()) pick_log = std::make_unique<PickLog>(options.pick_log_file);
+    open_session_files();
+    spdlog::info("camera: {} ({}x{} px)", camera.describe(), camera.width_px(), camera.height_px());
+    arm.connect();
+    spdlog::info("arm: {} (controller {})", arm.describe(), arm.controller_version());
+    if (valve.lifecycle() == ValveLifecycle::unconfigured) valve.configure();
+    if (valve.lifecycle() != ValveLifecycle::active) valve.activate();
+    arm.activate();
+    move_to_look_pose();
+  }
+
+  // ---- DETECT / BACK_PROJECT / PLAN ------------------------------------------------
+
+  /// A fresh frame paired with the flange pose at its capture instant, or a
+  /// reason why there is none this time.
+  struct Capture {
+    Frame frame;
+    Eigen::Isometry3d T_base_flange;
+  };
+  std::variant<Capture, Fault> capture() {
+    std::optional<Frame> frame;
+    try {
+      frame = camera.grab(config.picking.frame_timeout_s);
+    } catch (const HardwareError& e) {
+      return Fault{Fault::Kind::recoverable, fmt::format("camera failed: {}", e.what())};
+    }
+    if (!frame) {
+      ++summary.frames_missing;
+      return Fault{Fault::Kind::recoverable,
+                   fmt::format("camera: no frame within {} s ({})", config.picking.frame_timeout_s, camera.describe())};
+    }
+    ++summary.frames;
+    const double age_s = robot_now() - frame->robot_time_s;
+    if (age_s > config.picking.max_frame_age_s) {
+      ++summary.frames_stale;
+      return Fault{Fault::Kind::skip_target, fmt::format("stale frame {}: captured {:.3f} s ago (limit {} s)",
+                                                         frame->index, age_s, config.picking.max_frame_age_s)};
+    }
+    // The pose at capture may need the next state to interpolate: wait a little.
+    std::optional<Eigen::Isometry3d> pose = history.pose_at(frame->robot_time_s);
+    for (int i = 0; !pose && i < 20; ++i) {
+      arm.wait_for_next_state(0.01);
+      pose = history.pose_at(frame->robot_time_s);
+    }
+    if (!pose) {
+      ++summary.frames_stale;
+      return Fault{Fault::Kind::skip_target,
+                   fmt::format("frame {} at robot time {:.3f} s: no arm pose recorded at that instant", frame->index,
+                               frame->robot_time_s)};
+    }
+    // The cell works with the pose as a recording stores it (a UR pose vector),
+    // so a replay of the recording computes exactly what the live run did.
+    const UrPose pose_vector = ur_pose_from_isometry(*pose);
+    if (options.recorder) options.recorder->submit(*frame, pose_vector);
+    return Capture{std::move(*frame), isometry_from_ur_pose(pose_vector)};
+  }
+
+  /// Whether the last attempt's fruit is seen again where it was (the grasp failed).
+  void verify_last_attempt(const FrameResult& r) {
+    if (!pending_verification) return;
+    const GraspPlan plan = *pending_verification;
+    const FruitTrack* track = pipeline->tracker().find(plan.track_id);
+    const bool seen_again = std::find(r.track_ids.begin(), r.track_ids.end(), plan.track_id) != r.track_ids.end();
+    if (seen_again) {
+      ++summary.picks_verified_missed;
+      summary.picks_succeeded = summary.picks_attempted - summary.picks_verified_missed;
+      spdlog::warn("fruit {} is still there after the grasp: counted as missed", plan.track_id);
+      if (pick_log) {
+        PickRecord rec;
+        rec.robot_time_s = r.robot_time_s;
+        rec.wall_time = iso_utc_now();
+        rec.fruit_id = plan.track_id;
+        rec.estimate_m = track ? track->position_at(r.robot_time_s) : plan.fruit_at_plan_m;
+        rec.outcome = "verified_missed";
+        log_pick(rec);
+      }
+      pending_verification.reset();
+    } else if (!track || pipeline->in_view(track->position_at(r.robot_time_s), r.T_base_flange)) {
+      pending_verification.reset();  // should have been seen and was not: it is gone
+    }
+  }
+
+  // ---- GRASP / PLACE ---------------------------------------------------------------
+
+  GraspFeedbackContext feedback_context(const GraspPlan& plan, double t_s, double valve_on_s) const {
+    GraspFeedbackContext c;
+    c.fruit_id = plan.track_id;
+    c.diameter_mm = plan.diameter_mm;
+    c.robot_time_s = t_s;
+    c.since_valve_on_s = t_s - valve_on_s;
+    c.phase = t_s < plan.closed_time_s - plan.valve_on_time_s + valve_on_s ? GraspPhase::closing : GraspPhase::holding;
+    return c;
+  }
+
+  /// Runs the feedback stage once; true when the grasp must be aborted.
+  bool feedback_says_abort(const GraspPlan& plan, double t_s, double valve_on_s) {
+    GraspFeedbackDecision d;
+    try {
+      d = options.feedback->update(feedback_context(plan, t_s, valve_on_s));
+    } catch (const std::exception& e) {
+      d = {GraspFeedbackAction::abort, fmt::format("the feedback stage {} failed: {}", options.feedback->name(), e.what())};
+    }
+    if (d.action == GraspFeedbackAction::abort) {
+      spdlog::warn("grasp of fruit {} aborted by {}: {}", plan.track_id, options.feedback->name(), d.reason);
+      return true;
+    }
+    if (d.action == GraspFeedbackAction::reduce_pressure) {
+      spdlog::info("fruit {}: {} asks for less pressure ({}): vent pulse", plan.track_id, options.feedback->name(),
+                   d.reason);
+      valve.vent();
+      std::this_thread::sleep_for(std::chrono::duration<double>(kReducePressureVentS));
+      valve.inflate();
+    }
+    return false;
+  }
+
+  /// Descends, closes and lifts. Returns false when the grasp was aborted (the
+  /// valve is vented and the arm back at the approach height).
+  bool grasp(const GraspPlan& plan, double frame_time_s) {
+    const double accel = std::min(config.picking.acceleration_m_s2, config.arm.max_acceleration_m_s2);
+    const double transfer_speed = std::min(config.picking.speed_m_s, config.arm.max_speed_m_s);
+    const std::int32_t approach_seq = send(regs::CommandCode::move_linear, plan.approach_flange, transfer_speed, accel);
+    frame_to_command_ms.push_back((robot_now() - frame_time_s) * 1e3);
+    wait_done(approach_seq, "move above the fruit");
+
+    double valve_on_s = 0;
+    bool aborted = false;
+    if (plan.moving) {
+      // Follow the fruit: the servo tracks a target we move with the prediction.
+      const double servo_speed = std::min(config.picking.servo_speed_m_s, config.arm.max_speed_m_s);
+      const std::int32_t seq =
+          send(regs::CommandCode::servo_linear, plan.servo_flange_at(robot_now() + kServoLeadS), servo_speed, accel);
+      bool valve_on = false;
+      for (;;) {
+        if (stopping()) throw StopRequested{};
+        arm.wait_for_next_state(0.05);
+        const auto s = arm.state();
+        if (!s || arm.lifecycle() != Lifecycle::active)
+          throw LinkError(fmt::format("{}: link lost while following the fruit ({})", arm.describe(),
+                                      arm.last_problem()));
+        if (s->protective_stop)
+          throw CommandRejected(fmt::format("servo {} interrupted: the robot entered protective stop", seq));
+        if (s->program_state == regs::ProgramState::watchdog)
+          throw LinkError(fmt::format("servo {} stopped by the robot program's watchdog", seq));
+        if (s->program_state == regs::ProgramState::error && s->ack_sequence == seq)
+          throw CommandRejected(fmt::format("the belt-following servo stopped: {}", to_string(s->program_error)));
+        const double t = robot_now();
+        if (t >= plan.lift_time_s) break;
+        arm.commander().update_servo_target(seq, ur_pose_from_isometry(plan.servo_flange_at(t + kServoLeadS)));
+        if (!valve_on && t >= plan.valve_on_time_s) {
+          valve.inflate();
+          valve_on = true;
+          valve_on_s = t;
+          options.feedback->begin(feedback_context(plan, t, valve_on_s));
+        }
+        if (valve_on && feedback_says_abort(plan, t, valve_on_s)) {
+          aborted = true;
+          break;
+        }
+      }
+    } else {
+      const double descent_speed = std::min(config.picking.descent_speed_m_s, config.arm.max_speed_m_s);
+      move_linear(plan.grasp_flange, descent_speed, "descend to the fruit");
+      valve.inflate();
+      valve_on_s = robot_now();
+      options.feedback->begin(feedback_context(plan, valve_on_s, valve_on_s));
+      const double lift_s = valve_on_s + (plan.lift_time_s - plan.valve_on_time_s);
+      while (robot_now() < lift_s) {
+        if (stopping()) throw StopRequested{};
+        arm.wait_for_next_state(0.05);
+        if (feedback_says_abort(plan, robot_now(), valve_on_s)) {
+          aborted = true;
+          break;
+        }
+      }
+    }
+    if (aborted) {
+      valve.vent();
+      options.feedback->end(feedback_context(plan, robot_now(), valve_on_s), "aborted");
+      move_linear(plan.lift_flange, config.picking.descent_speed_m_s, "lift (aborted grasp)");
+      return false;
+    }
+    move_linear(plan.lift_flange, config.picking.descent_speed_m_s, "lift the fruit");
+    options.feedback->end(feedback_context(plan, robot_now(), valve_on_s), "lifted");
+    return true;
+  }
+
+  void place(const GraspPlan& plan) {
+    move_linear(plan.bin_flange, config.picking.speed_m_s, "move to the bin");
+    valve.vent();
+    wait_until_robot_time(robot_now() + config.picking.vent_s);
+    move_linear(plan.look_flange, config.picking.speed_m_s, "return to the look pose");
+  }
+
+  // The session's record of what the cell made of each frame (for replays).
+  std::ofstream session_plans, session_contexts;
+
+  void open_session_files() {
+    if (!options.recorder) return;
+    const auto dir = options.recorder->folder();
+    session_plans.open(dir / "plans.jsonl", std::ios::app);
+    session_contexts.open(dir / "plan_context.csv", std::ios::app);
+    session_contexts << plan_context_csv_header() << "\n";
+    if (!session_plans || !session_contexts) spdlog::error("recording: cannot write plans into {}", dir.string());
+  }
+
+  void record_frame(const FrameResult& r, std::uint64_t frame_index, const PlanContext& context) {
+    if (!options.recorder) return;
+    session_plans << frame_result_json(r, frame_index) << "\n";
+    session_contexts << plan_context_csv_line(frame_index, context) << "\n";
+    session_plans.flush();
+    session_contexts.flush();
+  }
+
+  void log_pick(const PickRecord& rec) {
+    if (!pick_log) return;
+    try {
+      pick_log->append(rec);
+    } catch (const Error& e) {
+      // Losing the log must not stop the arm mid-pick; say so loudly instead.
+      spdlog::error("pick log: {}", e.what());
+    }
+  }
+
+  void finish_attempt(const GraspPlan& plan, const std::string& outcome) {
+    state_s[to_string(sm().state())] += seconds_between(state_entered, Clock::now());
+    state_entered = Clock::now();
+    PickRecord rec;
+    rec.robot_time_s = robot_now();
+    rec.wall_time = iso_utc_now();
+    rec.fruit_id = plan.track_id;
+    const FruitTrack* track = pipeline->tracker().find(plan.track_id);
+    if (track) rec.pixel = track->last_pixel;
+    rec.estimate_m = plan.fruit_at_plan_m;
+    rec.plan = plan;
+    rec.outcome = outcome;
+    rec.state_s = state_s;
+    if (!frame_to_command_ms.empty()) rec.state_s["frame_to_command"] = frame_to_command_ms.back() * 1e-3;
+    log_pick(rec);
+    state_s.clear();
+    refresh_summary();
+    if (options.on_pick) options.on_pick(summary);
+  }
+
+  void refresh_summary() {
+    summary.picks_succeeded = summary.picks_attempted - summary.picks_verified_missed;
+    summary.success_rate =
+        summary.picks_attempted ? static_cast<double>(summary.picks_succeeded) / summary.picks_attempted : 0.0;
+    summary.duration_s = seconds_between(loop_start, Clock::now());
+    summary.picks_per_min = summary.duration_s > 0 ? summary.picks_succeeded * 60.0 / summary.duration_s : 0.0;
+    std::vector<double> cycles;
+    for (std::size_t i = 1; i < cycle_starts_s.size(); ++i) cycles.push_back(cycle_starts_s[i] - cycle_starts_s[i - 1]);
+    summary.cycle_s_median = median_of(cycles);
+    summary.ideal_cycle_s_median = median_of(ideal_cycles_s);
+    summary.frame_to_command_ms_p50 = percentile_of(frame_to_command_ms, 0.5);
+    summary.frame_to_command_ms_p99 = percentile_of(frame_to_command_ms, 0.99);
+  }
+
+  // ---- RECOVER ---------------------------------------------------------------------
+
+  /// Waits for the link to be back and the protective stop cleared, re-arms the
+  /// valve and the arm and returns to the look pose. Returns "" or why it could not.
+  std::string recover() {
+    const auto deadline = Clock::now() + std::chrono::duration<double>(options.recover_timeout_s);
+    bool said_protective = false;
+    for (;;) {
+      if (stopping()) return "stop requested";
+      const auto s = arm.state();
+      const bool link_up = arm.lifecycle() != Lifecycle::disconnected && s;
+      const bool protective = s && s->protective_stop;
+      if (link_up && !protective) break;
+      if (protective && !said_protective) {
+        spdlog::warn("protective stop: waiting up to {} s for it to be cleared on the pendant",
+                     options.recover_timeout_s);
+        said_protective = true;
+      }
+      if (Clock::now() > deadline)
+        return protective ? fmt::format("the protective stop was not cleared within {} s", options.recover_timeout_s)
+                          : fmt::format("the arm link did not come back within {} s ({})", options.recover_timeout_s,
+                                        arm.last_problem());
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    try {
+      if (valve.lifecycle() == ValveLifecycle::unconfigured) valve.configure();
+      if (valve.lifecycle() != ValveLifecycle::active) valve.activate();
+      if (arm.lifecycle() != Lifecycle::active) arm.activate();
+      // A fruit may still be in the fingers (valve safe state hold): the look pose
+      // is above the belt, so it is vented there only if the safe state vented it.
+      move_to_look_pose();
+    } catch (const StopRequested&) {
+      return "stop requested";
+    } catch (const Error& e) {
+      return fmt::format("re-arming failed: {}", e.what());
+    }
+    return "";
+  }
+
+  // ---- the loop ----------------------------------------------------------------------
+
+  bool limits_reached(const RunLimits& limits, std::string& why) const {
+    if (limits.picks && summary.picks_attempted >= *limits.picks) {
+      why = fmt::format("{} picks done", summary.picks_attempted);
+      return true;
+    }
+    if (limits.duration_s && seconds_between(loop_start, Clock::now()) >= *limits.duration_s) {
+      why = fmt::format("duration {} s reached", *limits.duration_s);
+      return true;
+    }
+    return false;
+  }
+
+  /// One pass DETECT → … → back to DETECT (or into RECOVER/FAULT via exceptions).
+  void cycle() {
+    // DETECT
+    auto captured = capture();
+    if (auto* f = std::get_if<Fault>(&captured)) {
+      if (f->kind == Fault::Kind::skip_target) {
+        go(CellState::detect, f->reason);
+        return;
+      }
+      if (++consecutive_missing_frames >= 3) throw CameraFault{f->reason};  // → RECOVER
+      go(CellState::detect, f->reason);
+      return;
+    }
+    consecutive_missing_frames = 0;
+    Capture& cap = std::get<Capture>(captured);
+
+    // BACK_PROJECT (detection + localisation + tracking, in the pipeline)
+    FrameResult r = pipeline->perceive(cap.frame.bgr, cap.frame.robot_time_s, cap.T_base_flange);
+    verify_last_attempt(r);
+    go(CellState::back_project, fmt::format("frame {}: {} fruit detected", cap.frame.index, r.detections.size()));
+    for (const auto& e : r.localisation_errors) spdlog::warn("frame {}: {}", cap.frame.index, e);
+
+    // PLAN
+    go(CellState::plan, fmt::format("{} tracks, {} pickable", pipeline->tracker().tracks().size(),
+                                    pipeline->tracker().pickable(r.robot_time_s).size()));
+    const auto arm_state = arm.state();
+    if (!arm_state) throw LinkError(fmt::format("{}: no arm state to plan from", arm.describe()));
+    const PlanContext context{robot_now(), arm_state->tcp_pose};
+    pipeline->plan(r, context.now_s, isometry_from_ur_pose(context.from));
+    record_frame(r, cap.frame.index, context);
+    summary.plans_rejected += static_cast<int>(r.rejections.size());
+    for (const auto& rej : r.rejections) spdlog::debug("fruit {} not planned: {}", rej.track_id, rej.reason);
+    if (!r.plan) {
+      const std::string why = r.detections.empty() ? "nothing detected" : "nothing pickable";
+      go(CellState::detect, fmt::format("{}: waiting {} s", why, config.picking.no_fruit_wait_s));
+      wait_until_robot_time(robot_now() + config.picking.no_fruit_wait_s);
+      return;
+    }
+    const GraspPlan plan = *r.plan;
+
+    // GRASP
+    pipeline->tracker().mark_attempted(plan.track_id);
+    ++summary.picks_attempted;
+    cycle_starts_s.push_back(seconds_between(loop_start, Clock::now()));
+    ideal_cycles_s.push_back(plan.ideal_cycle_s);
+    go(CellState::grasp, fmt::format("fruit {} ({:.0f} mm) at ({:.3f}, {:.3f}, {:.3f}) m{}", plan.track_id,
+                                     plan.diameter_mm, plan.fruit_at_plan_m.x(), plan.fruit_at_plan_m.y(),
+                                     plan.fruit_at_plan_m.z(),
+                                     plan.moving ? fmt::format(", moving {:.3f} m/s, intercept in {:.2f} s",
+                                                               plan.belt_velocity_m_s.norm(),
+                                                               plan.intercept_time_s - plan.plan_time_s)
+                                                 : std::string()));
+    bool lifted = false;
+    try {
+      lifted = grasp(plan, cap.frame.robot_time_s);
+    } catch (const CommandRejected& e) {
+      const auto s = arm.state();
+      if (s && s->protective_stop) throw;
+      // The target was refused (workspace, unreachable): skip this fruit.
+      valve.vent();
+      finish_attempt(plan, fmt::format("refused: {}", e.what()));
+      move_to_look_pose();
+      go(CellState::detect, fmt::format("fruit {} skipped: {}", plan.track_id, e.what()));
+      return;
+    }
+    if (!lifted) {
+      finish_attempt(plan, "aborted");
+      move_linear(plan.look_flange, config.picking.speed_m_s, "return to the look pose");
+      go(CellState::detect, fmt::format("grasp of fruit {} aborted", plan.track_id));
+      return;
+    }
+
+    // PLACE
+    go(CellState::place, fmt::format("fruit {} lifted", plan.track_id));
+    place(plan);
+    pending_verification = plan;
+    finish_attempt(plan, "placed");
+    consecutive_recoveries = 0;
+    go(CellState::detect, fmt::format("fruit {} placed", plan.track_id));
+  }
+
+  RunSummary run(const RunLimits& limits) {
+    loop_start = Clock::now();
+    try {
+      init();
+    } catch (const StopRequested&) {
+      go(CellState::stopping, "operator stop during INIT");
+      summary.stop_reason = "operator stop";
+      stop();
+      go(CellState::stopped, summary.stop_reason);
+      return summary;
+    } catch (...) {
+      // Config, calibration or connection errors propagate to the caller, but
+      // the move to the look pose may have started: stop it first.
+      enter_safe_state("INIT failed");
+      throw;
+    }
+    loop_start = Clock::now();
+    go(CellState::detect, fmt::format("at the look pose {}", format_ur_pose(config.look_pose)));
+    std::string why;
+    while (sm().state() != CellState::stopping) {
+      if (stopping()) {
+        go(CellState::stopping, "operator stop");
+        summary.stop_reason = "operator stop";
+        break;
+      }
+      if (limits_reached(limits, why)) {
+        go(CellState::stopping, why);
+        summary.stop_reason = why;
+        break;
+      }
+      std::optional<Fault> fault;
+      try {
+        cycle();
+      } catch (const StopRequested&) {
+        continue;  // handled at the top of the loop
+      } catch (const CameraFault& c) {
+        consecutive_missing_frames = 0;
+        fault = Fault{Fault::Kind::recoverable, c.reason};
+      } catch (const HardwareError& e) {
+        // The valve (the camera's failures come back as values): no safe way on.
+        fault = Fault{Fault::Kind::fatal, fmt::format("valve: {}", e.what())};
+      } catch (const CommandRejected& e) {
+        const auto st = arm.state();
+        fault = Fault{Fault::Kind::recoverable, st && st->protective_stop
+                                                    ? fmt::format("protective stop: {}", e.what())
+                                                    : fmt::format("arm refused: {}", e.what())};
+      } catch (const LinkError& e) {
+        fault = Fault{Fault::Kind::recoverable, fmt::format("arm link: {}", e.what())};
+      } catch (const GeometryError& e) {
+        fault = Fault{Fault::Kind::recoverable, fmt::format("geometry: {}", e.what())};
+      }
+      if (!fault) continue;
+      enter_safe_state(fault->reason);
+      pending_verification.reset();
+      if (fault->kind == Fault::Kind::fatal || ++consecutive_recoveries > config.picking.max_recoveries) {
+        const std::string reason = fault->kind == Fault::Kind::fatal
+                                       ? fault->reason
+                                       : fmt::format("{} (after {} recoveries in a row)", fault->reason,
+                                                     consecutive_recoveries - 1);
+        go(CellState::fault, reason);
+        summary.fault = true;
+        summary.stop_reason = reason;
+        go(CellState::stopping, "fault");
+        break;
+      }
+      go(CellState::recover, fault->reason);
+      ++summary.recoveries;
+      const std::string failed = recover();
+      if (!failed.empty()) {
+        if (stopping()) continue;
+        go(CellState::fault, failed);
+        summary.fault = true;
+        summary.stop_reason = failed;
+        go(CellState::stopping, "fault");
+        break;
+      }
+      go(CellState::detect, "recovered");
+    }
+    verify_before_stopping();
+    stop();
+    go(CellState::stopped, summary.stop_reason);
+    refresh_summary();
+    return summary;
+  }
+
+  /// The last pick is verified by the next look; when the loop ends right after
+  /// it (a pick limit), take that look now so the summary counts it right.
+  void verify_before_stopping() noexcept {
+    if (!pending_verification || summary.fault || stopping()) return;
+    try {
+      auto captured = capture();
+      if (auto* cap = std::get_if<Capture>(&captured)) {
+        FrameResult r = pipeline->perceive(cap->frame.bgr, cap->frame.robot_time_s, cap->T_base_flange);
+        verify_last_attempt(r);
+      }
+    } catch (const std::exception& e) {
+      spdlog::warn("the last pick could not be verified: {}", e.what());
+    }
+  }
+
+  void stop() noexcept {
+    arm.commander().stop(config.arm.max_acceleration_m_s2);
+    const bool safe = valve.enter_safe_state();
+    if (!safe) spdlog::error("stopping: the valve could not be driven to its safe state");
+    arm.deactivate();
+    spdlog::info("stopped: arm stopped, valve {} ({})", to_string(valve.safe_state()),
+                 summary.stop_reason.empty() ? "done" : summary.stop_reason);
+    spdlog::default_logger()->flush();
+  }
+};
+
+PickingCell::PickingCell(const CellConfig& config, Arm& arm, Valve& valve, Camera& camera, const PoseHistory& history,
+                         PickingCellOptions options)
+    : impl_(std::make_unique<Impl>(*this, config, arm, valve, camera, history, std::move(options))) {}
+
+PickingCell::~PickingCell() = default;
+
+RunSummary PickingCell::run(const RunLimits& limits) { return impl_->run(limits); }
+
+const FramePipeline& PickingCell::pipeline() const {
+  if (!impl_->pipeline) throw std::logic_error("picking cell: the pipeline exists only after INIT");
+  return *impl_->pipeline;
+}
+
+}  // namespace softpick

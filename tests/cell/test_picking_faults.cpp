@@ -1,0 +1,273 @@
+// Every fault path of the picking cell, driven through the simulated cell and
+// its fault injection (or a failing role wrapped around the simulated one):
+// the arm and valve must end in the safe state and the log must say why.
+#include <gtest/gtest.h>
+
+#include <fmt/format.h>
+
+#include <atomic>
+#include <thread>
+
+#include "picking_rig.hpp"
+#include "softpick/core/errors.hpp"
+
+namespace softpick {
+namespace {
+
+using testing::any_contains;
+using testing::joined;
+using testing::reasons_into;
+using testing::sim_config;
+
+/// A camera that goes silent or fails on demand, otherwise the simulated one.
+class FlakyCamera final : public Camera {
+ public:
+  explicit FlakyCamera(Camera& inner) : inner_(inner) {}
+  std::atomic<bool> silent{false};
+  std::atomic<bool> broken{false};
+  std::optional<Frame> grab(double timeout_s) override {
+    if (broken) throw HardwareError("test camera: USB disconnected");
+    if (silent) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(std::min(timeout_s, 0.2)));
+      return std::nullopt;
+    }
+    return inner_.grab(timeout_s);
+  }
+  std::string describe() const override { return "flaky " + inner_.describe(); }
+  int width_px() const override { return inner_.width_px(); }
+  int height_px() const override { return inner_.height_px(); }
+
+ private:
+  Camera& inner_;
+};
+
+/// A valve whose writes fail on demand, driving the simulated one otherwise.
+class FailingValve final : public Valve {
+ public:
+  explicit FailingValve(Valve& inner) : Valve("failing test valve", ValveSafeState::vent), inner_(inner) {}
+  ~FailingValve() override { shut_down(); }
+  std::atomic<bool> fail_inflate{false};
+
+ protected:
+  void open_device() override {
+    if (inner_.lifecycle() == ValveLifecycle::unconfigured) inner_.configure();
+    if (inner_.lifecycle() != ValveLifecycle::active) inner_.activate();
+  }
+  void write_output(bool energised) override {
+    if (energised && fail_inflate) throw HardwareError("failing test valve: solenoid driver reports open load");
+    if (inner_.lifecycle() != ValveLifecycle::active) inner_.activate();
+    inner_.set_open(energised);
+  }
+  void close_device() noexcept override { inner_.enter_safe_state(); }
+
+ private:
+  Valve& inner_;
+};
+
+struct Rig {
+  explicit Rig(const std::string& scene = "static_table.yaml", std::uint32_t seed = 3)
+      : config(sim_config(scene, seed)), hw(CellHardware::create(config)) {}
+  CellConfig config;
+  std::unique_ptr<CellHardware> hw;
+  sim::SimController& controller() { return hw->simulator()->controller(); }
+  /// The arm is at rest and the gripper vented (true pressure, from the sim).
+  void expect_safe() {
+    // The stop decelerates: give it a moment to come to rest.
+    for (int i = 0; i < 100 && controller().snapshot().moving; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    EXPECT_FALSE(controller().snapshot().moving) << "the arm is still moving";
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // vent time
+    EXPECT_LT(hw->simulator()->gripper_pressure_kpa(), 5.0) << "the gripper is still pressurised";
+  }
+};
+
+PickingCellOptions injecting_at(CellState at, std::function<void()> inject, std::atomic<bool>& done) {
+  PickingCellOptions o;
+  o.on_transition = [at, inject = std::move(inject), &done](const CellTransition& t) {
+    if (t.to == at && !done.exchange(true)) std::thread(inject).detach();
+  };
+  return o;
+}
+
+TEST(PickingFaults, ProtectiveStopDuringGraspRecoversOnceCleared) {
+  Rig rig;
+  std::atomic<bool> injected{false};
+  auto* controller = &rig.controller();
+  PickingCellOptions o = injecting_at(CellState::grasp, [controller] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    controller->trigger_protective_stop();
+    std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+    controller->clear_protective_stop();
+  }, injected);
+  o.recover_timeout_s = 10;
+  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
+  RunLimits limits;
+  limits.picks = 3;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  const auto recover = reasons_into(cell.state_machine(), CellState::recover);
+  EXPECT_TRUE(any_contains(recover, "protective stop")) << joined(recover);
+  EXPECT_FALSE(s.fault) << s.stop_reason;
+  EXPECT_GE(s.recoveries, 1);
+  EXPECT_EQ(s.picks_attempted, 3) << "the loop did not carry on after the recovery";
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, ProtectiveStopNotClearedEndsInFault) {
+  Rig rig;
+  std::atomic<bool> injected{false};
+  auto* controller = &rig.controller();
+  PickingCellOptions o = injecting_at(CellState::grasp, [controller] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    controller->trigger_protective_stop();
+  }, injected);
+  o.recover_timeout_s = 1.0;
+  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
+  RunLimits limits;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  EXPECT_TRUE(s.fault);
+  EXPECT_NE(s.stop_reason.find("protective stop was not cleared within 1 s"), std::string::npos) << s.stop_reason;
+  EXPECT_EQ(cell.state_machine().state(), CellState::stopped);
+  const auto faults = reasons_into(cell.state_machine(), CellState::fault);
+  ASSERT_EQ(faults.size(), 1u);
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, DroppedLinkReconnectsAndCarriesOn) {
+  Rig rig;
+  std::atomic<bool> injected{false};
+  auto* controller = &rig.controller();
+  PickingCellOptions o = injecting_at(CellState::place, [controller] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    controller->drop_connections();
+  }, injected);
+  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
+  RunLimits limits;
+  limits.picks = 3;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  const auto recover = reasons_into(cell.state_machine(), CellState::recover);
+  EXPECT_TRUE(any_contains(recover, "arm link")) << joined(recover);
+  EXPECT_FALSE(s.fault) << s.stop_reason;
+  EXPECT_EQ(s.picks_attempted, 3);
+  EXPECT_GE(rig.hw->arm().reconnect_count(), 1);
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, CameraSilenceRecoversWhenFramesReturn) {
+  Rig rig;
+  FlakyCamera camera(rig.hw->camera());
+  std::atomic<bool> injected{false};
+  PickingCellOptions o = injecting_at(CellState::place, [&camera] {
+    camera.silent = true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(4000));
+    camera.silent = false;
+  }, injected);
+  CellConfig config = rig.config;
+  config.picking.frame_timeout_s = 0.3;
+  PickingCell cell(config, rig.hw->arm(), rig.hw->valve(), camera, rig.hw->pose_history(), o);
+  RunLimits limits;
+  limits.picks = 2;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  const auto recover = reasons_into(cell.state_machine(), CellState::recover);
+  EXPECT_TRUE(any_contains(recover, "camera: no frame within 0.3 s")) << joined(recover);
+  EXPECT_FALSE(s.fault) << s.stop_reason;
+  EXPECT_GT(s.frames_missing, 0);
+  EXPECT_EQ(s.picks_attempted, 2);
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, BrokenCameraEndsInFaultAfterTheRecoveries) {
+  Rig rig;
+  FlakyCamera camera(rig.hw->camera());
+  camera.broken = true;
+  CellConfig config = rig.config;
+  config.picking.max_recoveries = 2;
+  PickingCell cell(config, rig.hw->arm(), rig.hw->valve(), camera, rig.hw->pose_history());
+  RunLimits limits;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  EXPECT_TRUE(s.fault);
+  EXPECT_NE(s.stop_reason.find("USB disconnected"), std::string::npos) << s.stop_reason;
+  EXPECT_NE(s.stop_reason.find("after 2 recoveries in a row"), std::string::npos) << s.stop_reason;
+  EXPECT_EQ(s.picks_attempted, 0);
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, ValveErrorStopsTheCell) {
+  Rig rig;
+  FailingValve valve(rig.hw->valve());
+  valve.fail_inflate = true;
+  PickingCell cell(rig.config, rig.hw->arm(), valve, rig.hw->camera(), rig.hw->pose_history());
+  RunLimits limits;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  EXPECT_TRUE(s.fault);
+  EXPECT_NE(s.stop_reason.find("valve: failing test valve: solenoid driver reports open load"), std::string::npos)
+      << s.stop_reason;
+  EXPECT_EQ(s.recoveries, 0) << "a valve fault must not be retried";
+  EXPECT_EQ(valve.lifecycle(), ValveLifecycle::configured);
+  EXPECT_FALSE(valve.is_open());
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, OperatorStopMidGraspLeavesTheCellSafe) {
+  Rig rig;
+  std::atomic<bool> injected{false};
+  PickingCell* cell_ptr = nullptr;
+  PickingCellOptions o = injecting_at(CellState::grasp, [&cell_ptr] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(600));
+    cell_ptr->request_stop();
+  }, injected);
+  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
+  cell_ptr = &cell;
+  RunLimits limits;
+  limits.duration_s = 60;
+  const RunSummary s = cell.run(limits);
+  EXPECT_FALSE(s.fault);
+  EXPECT_EQ(s.stop_reason, "operator stop");
+  EXPECT_EQ(cell.state_machine().state(), CellState::stopped);
+  EXPECT_EQ(rig.hw->arm().lifecycle(), Lifecycle::connected) << "the arm must be deactivated";
+  rig.expect_safe();
+}
+
+TEST(PickingFaults, TargetsOutsideTheWorkspaceAreRefusedWithAReason) {
+  Rig rig;
+  CellConfig config = rig.config;
+  // The workspace ends at y = −0.40: half the table (y < −0.40) is out of bounds.
+  config.arm.workspace_min_m[1] = -0.40;
+  PickingCell cell(config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history());
+  RunLimits limits;
+  limits.duration_s = 25;
+  limits.picks = 8;
+  const RunSummary s = cell.run(limits);
+  EXPECT_FALSE(s.fault) << s.stop_reason;
+  EXPECT_GT(s.plans_rejected, 0);
+  // Nothing outside the box was ever grasped: every grasp's fingertip point is inside.
+  const sim::Score score = rig.hw->simulator()->score();
+  for (const auto& r : score.records()) {
+    if (r.grasp_point_m) {
+      EXPECT_GE(r.grasp_point_m->y(), -0.40 - 1e-3);
+    }
+  }
+}
+
+TEST(PickingFaults, NothingToPickWaitsInsteadOfSpinning) {
+  Rig rig("calibration.yaml", 1);  // a stopped belt with a checkerboard and no fruit
+  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history());
+  RunLimits limits;
+  limits.duration_s = 2.0;
+  const RunSummary s = cell.run(limits);
+  EXPECT_FALSE(s.fault) << s.stop_reason;
+  EXPECT_EQ(s.picks_attempted, 0);
+  const auto waits = reasons_into(cell.state_machine(), CellState::detect);
+  EXPECT_TRUE(any_contains(waits, ": waiting 0.1 s")) << joined(waits);  // the board is detected, not pickable
+  // The camera runs at up to 30 frames/s; waiting 0.1 s between looks keeps it under ~10/s.
+  EXPECT_LE(s.frames, 25);
+  EXPECT_GE(s.frames, 3);
+}
+
+}  // namespace
+}  // namespace softpick
