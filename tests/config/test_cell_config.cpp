@@ -125,7 +125,7 @@ INSTANTIATE_TEST_SUITE_P(
                   "arm.workspace_max_m", "axis x", "workspace_max_m"},
         BadConfig{"watchdog shorter than two heartbeats", sim_with("watchdog_timeout_s: 0.5", "watchdog_timeout_s: 0.08"),
                   "arm.watchdog_timeout_s", "at least two heartbeat periods", "watchdog_timeout_s"},
-        BadConfig{"negative speed", sim_with("max_speed_m_s: 0.5", "max_speed_m_s: -1"), "arm.max_speed_m_s",
+        BadConfig{"negative speed", sim_with("max_speed_m_s: 1.0", "max_speed_m_s: -1"), "arm.max_speed_m_s",
                   "expected a number in [0.001, 3], got -1", "max_speed_m_s"},
         BadConfig{"not a number", sim_with("fruit_half_height_m: 0.035", "fruit_half_height_m: .nan"),
                   "back_projection.fruit_half_height_m", "expected a finite number", "fruit_half_height_m"},

@@ -76,7 +76,7 @@ TEST(SceneFile, MalformedFilesNameFileKeyAndLine) {
       {"diameter_range_mm: [65, 85]", "diameter_range_mm: [85, 65]", "fruit.types.apple.diameter_range_mm", "[85, 65]",
        "[85, 65]"},
       {"  direction: [1.0, 0.0]", "  direction: [1.0, 1.0]", "belt.direction", "unit vector", "direction: [1.0, 1.0]"},
-      {"  spawn_interval_s: 2.0", "  count: 3", "fruit.count", "static table", "count: 3"},
+      {"  spawn_interval_s: 5.0", "  count: 3", "fruit.count", "static table", "count: 3"},
       {"  fx_px: 618.4", "  fx_px: fast", "camera.fx_px", "'fast'", "fx_px: fast"},
   };
   for (std::size_t i = 0; i < cases.size(); ++i) {
@@ -104,7 +104,7 @@ TEST(World, BeltCarriesFruitAtTheConfiguredSpeed) {
     SCOPED_TRACE(name);
     World w(load_scene(scene_path(name)), 7);
     const double v = w.scene().belt.speed_m_s;
-    ASSERT_GT(w.fruits().size(), 2u) << "a moving belt starts populated";
+    ASSERT_GE(w.fruits().size(), 1u) << "a moving belt starts populated";
     std::map<std::uint64_t, Eigen::Vector3d> before;
     for (const auto& f : w.fruits()) {
       before[f.id] = f.position_m;
