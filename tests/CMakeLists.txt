@@ -39,3 +39,8 @@ foreach(part IN LISTS SOFTPICK_TEST_PARTS)
   gtest_discover_tests(${target} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60
                        PROPERTIES TIMEOUT 300)
 endforeach()
+
+# The calibration wizard is driven through a real pseudo-terminal (forkpty, libutil).
+if(TARGET softpick_tests_cli)
+  target_link_libraries(softpick_tests_cli PRIVATE util)
+endif()

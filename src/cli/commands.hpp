@@ -13,5 +13,6 @@ using CommandRunner = std::function<int()>;
 CommandRunner register_detect(CLI::App& app);
 CommandRunner register_arm(CLI::App& app);
 CommandRunner register_valve(CLI::App& app);
+CommandRunner register_calibrate(CLI::App& app);
 
 }  // namespace softpick::cli

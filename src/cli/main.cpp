@@ -25,6 +25,7 @@ int main(int argc, char** argv) {
   add(softpick::cli::register_detect);
   add(softpick::cli::register_arm);
   add(softpick::cli::register_valve);
+  add(softpick::cli::register_calibrate);
 
   try {
     app.parse(argc, argv);

@@ -700,8 +700,10 @@ TEST_F(CalibrationFiles, SaveIntoMissingFolderCreatesIt) {
 // ---- the simulated cell's nominal calibration -----------------------------------------
 
 TEST_F(CalibrationFiles, SimCalibrationFilesHoldTheNominalValues) {
-  const fs::path intrinsics = fs::path(SOFTPICK_SOURCE_DIR) / "calib" / "sim_intrinsics.yaml";
-  const fs::path hand_eye = fs::path(SOFTPICK_SOURCE_DIR) / "calib" / "sim_handeye.yaml";
+  // calib/sim_intrinsics.yaml and sim_handeye.yaml are the measured calibration
+  // (see calib/README.md); the nominal one is kept for tests that need a wrong one.
+  const fs::path intrinsics = fs::path(SOFTPICK_SOURCE_DIR) / "calib" / "sim_nominal_intrinsics.yaml";
+  const fs::path hand_eye = fs::path(SOFTPICK_SOURCE_DIR) / "calib" / "sim_nominal_handeye.yaml";
   expect_same_intrinsics(sim_nominal_intrinsics(), load_intrinsics(intrinsics));
   const HandEyeCalibration c = load_hand_eye(hand_eye);
   EXPECT_TRUE(c.T_flange_camera.isApprox(sim_nominal_hand_eye().T_flange_camera, 1e-15));
