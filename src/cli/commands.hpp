@@ -14,5 +14,6 @@ CommandRunner register_detect(CLI::App& app);
 CommandRunner register_arm(CLI::App& app);
 CommandRunner register_valve(CLI::App& app);
 CommandRunner register_run(CLI::App& app);
+CommandRunner register_calibrate(CLI::App& app);
 
 }  // namespace softpick::cli

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   add(softpick::cli::register_arm);
   add(softpick::cli::register_valve);
   add(softpick::cli::register_run);
+  add(softpick::cli::register_calibrate);
 
   try {
     app.parse(argc, argv);
