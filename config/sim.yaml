@@ -54,10 +54,12 @@ back_projection:
   mode: plane               # plane (ray ∩ z = belt + half-height) | literal (the paper's K⁻¹[u v 1]·s)
   belt_height_m: 0.0
   fruit_half_height_m: 0.035
+  height_from_diameter: true  # refine each fruit's centre height from its measured size
+  height_ratio: 0.48
   literal_scale: 0.37
 
 # Where the arm holds the camera over the belt: [x y z rx ry rz] (m, axis-angle rad).
-look_pose: [0.0, -0.40, 0.45, 3.14159265, 0.0, 0.0]
+look_pose: [-0.06, -0.40, 0.50, 3.14159265, 0.0, 0.0]
 
 # The simulated cell this config runs against (arm.link: sim).
 sim:
@@ -86,12 +88,12 @@ picking:
   no_fruit_wait_s: 0.1
   command_timeout_s: 10.0
   max_recoveries: 5
-  window_min_x_m: -0.35
-  window_max_x_m: 0.35
+  window_min_x_m: -0.45
+  window_max_x_m: 0.45
   tracking:
     process_noise_m_s2: 0.001   # fruit ride the belt: hardly any acceleration
     measurement_noise_m: 0.0015
     gate_m: 0.03
     min_hits: 2
-    max_velocity_sigma_m_s: 0.01
+    max_velocity_sigma_m_s: 0.003  # ≈ 14 frames of a new fruit: 3 mm/s × 1.5 s to closure ≈ 4.5 mm worst case
     max_missed_frames: 8

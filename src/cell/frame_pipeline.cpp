@@ -1,5 +1,7 @@
 #include "softpick/cell/frame_pipeline.hpp"
 
+#include <fmt/format.h>
+
 #include <chrono>
 
 #include "softpick/calib/calibration_files.hpp"
@@ -36,6 +38,12 @@ bool FramePipeline::in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isomet
          px.y() < height_px_ - margin_px;
 }
 
+bool FramePipeline::touches_border(const DetectedFruit& d) const {
+  constexpr int kMarginPx = 2;
+  return d.bbox.x <= kMarginPx || d.bbox.y <= kMarginPx || d.bbox.x + d.bbox.width >= width_px_ - kMarginPx ||
+         d.bbox.y + d.bbox.height >= height_px_ - kMarginPx;
+}
+
 FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, const Eigen::Isometry3d& T_base_flange) {
   FrameResult r;
   r.robot_time_s = robot_time_s;
@@ -55,13 +63,30 @@ FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, con
   r.track_ids.assign(r.detections.size(), 0);
   for (std::size_t i = 0; i < r.detections.size(); ++i) {
     const DetectedFruit& d = r.detections[i];
+    // A fruit cut by the image border has its centroid pulled inside and looks
+    // small: it is not an observation of the fruit's centre. It is seen whole a
+    // frame or two later (or was, a frame or two before).
+    if (touches_border(d)) {
+      r.localisation_errors.push_back(fmt::format("fruit at ({:.0f}, {:.0f}) px touches the image border: not used",
+                                                  d.u_px, d.v_px));
+      continue;
+    }
     try {
       FruitObservation o;
       o.pixel = {d.u_px, d.v_px};
       o.position_m = localizer_.locate(o.pixel, T_base_flange);
       // Size from the equivalent diameter at the fruit's depth (pinhole scale).
-      const double depth_m = (T_camera_base * o.position_m).z();
-      o.diameter_mm = d.diameter_px * depth_m / fx * 1e3;
+      o.diameter_mm = d.diameter_px * (T_camera_base * o.position_m).z() / fx * 1e3;
+      const FixedHeightModel& model = localizer_.model();
+      if (model.mode == FixedHeightModel::Mode::plane && model.height_from_diameter) {
+        // Two refinements: height from size, size from the new depth (converges fast:
+        // the depth changes by a few percent).
+        for (int k = 0; k < 2; ++k) {
+          const double z_m = model.belt_height_m + model.height_ratio * o.diameter_mm * 1e-3;
+          o.position_m = localizer_.locate_at_height(o.pixel, T_base_flange, z_m);
+          o.diameter_mm = d.diameter_px * (T_camera_base * o.position_m).z() / fx * 1e3;
+        }
+      }
       o.score = d.score;
       r.observations[i] = o;
       observations.push_back(o);

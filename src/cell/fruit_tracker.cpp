@@ -16,8 +16,10 @@ namespace {
 constexpr double kStillSpeed_m_s = 0.002;
 // Tracks with this many frames inform the belt estimate.
 constexpr int kBeltMinHits = 6;
-// A new track on a known belt: velocity σ at least this (a fruit may roll a little).
-constexpr double kNewTrackBeltSigma_m_s = 0.005;
+// A new track on a known belt starts at the belt's velocity with at least this
+// σ: loose enough that its own measurements, not the belt estimate, decide
+// (else a biased early estimate would be inherited by every later track).
+constexpr double kNewTrackBeltSigma_m_s = 0.02;
 
 Eigen::Matrix4d transition(double dt_s) {
   Eigen::Matrix4d F = Eigen::Matrix4d::Identity();

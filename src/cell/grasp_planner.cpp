@@ -171,9 +171,11 @@ std::variant<GraspPlan, PlanRejection> GraspPlanner::plan(const FruitTrack& trac
   plan.bin_flange = isometry_from_ur_pose(picking_.bin_pose);
   plan.look_flange = look_;
 
-  // The fruit must still be in the window while the arm holds it on the belt.
+  // The fruit must still be in the window while the arm follows it on the belt:
+  // from the intercept until the lift starts (the lift itself goes straight up
+  // with the fruit in the fingers, off the belt).
   const std::array<std::pair<const char*, double>, 2> window_checks{
-      {{"the intercept", t_a}, {"the end of the lift", plan.lift_time_s + lift_s}}};
+      {{"the intercept", t_a}, {"the lift", plan.lift_time_s}}};
   for (const auto& [label, t_s] : window_checks) {
     const double x = fruit_at(t_s).x();
     if (x > picking_.window_max_x_m)

@@ -533,7 +533,7 @@ struct PickingCell::Impl {
     FrameResult r = pipeline->perceive(cap.frame.bgr, cap.frame.robot_time_s, cap.T_base_flange);
     verify_last_attempt(r);
     go(CellState::back_project, fmt::format("frame {}: {} fruit detected", cap.frame.index, r.detections.size()));
-    for (const auto& e : r.localisation_errors) spdlog::warn("frame {}: {}", cap.frame.index, e);
+    for (const auto& e : r.localisation_errors) spdlog::debug("frame {}: {}", cap.frame.index, e);
 
     // PLAN
     go(CellState::plan, fmt::format("{} tracks, {} pickable", pipeline->tracker().tracks().size(),
@@ -546,9 +546,14 @@ struct PickingCell::Impl {
     summary.plans_rejected += static_cast<int>(r.rejections.size());
     for (const auto& rej : r.rejections) spdlog::debug("fruit {} not planned: {}", rej.track_id, rej.reason);
     if (!r.plan) {
-      const std::string why = r.detections.empty() ? "nothing detected" : "nothing pickable";
-      go(CellState::detect, fmt::format("{}: waiting {} s", why, config.picking.no_fruit_wait_s));
-      wait_until_robot_time(robot_now() + config.picking.no_fruit_wait_s);
+      // Fruit in view that are not pickable yet need more frames: look again at
+      // once (the camera paces itself). With nothing in view, wait: do not spin.
+      if (pipeline->tracker().tracks().empty()) {
+        go(CellState::detect, fmt::format("nothing detected: waiting {} s", config.picking.no_fruit_wait_s));
+        wait_until_robot_time(robot_now() + config.picking.no_fruit_wait_s);
+      } else {
+        go(CellState::detect, fmt::format("nothing pickable yet ({} tracks)", pipeline->tracker().tracks().size()));
+      }
       return;
     }
     const GraspPlan plan = *r.plan;

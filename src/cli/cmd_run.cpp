@@ -30,6 +30,7 @@ struct RunOptions {
   std::optional<int> picks;
   std::optional<double> duration_s;
   std::string report;
+  std::string score_out;
   std::string record;
   std::string log_dir = "logs";
   std::string scene;
@@ -167,7 +168,8 @@ int run_loop(const RunOptions& o) {
   std::unique_ptr<SessionRecorder> recorder;
   if (!o.record.empty()) {
     SessionRecorderOptions ro;
-    ro.copy_files = {config.file, config.camera.intrinsics_file, config.camera.hand_eye_file};
+    ro.config_file = config.file;
+    ro.copy_files = {config.camera.intrinsics_file, config.camera.hand_eye_file};
     recorder = std::make_unique<SessionRecorder>(o.record, ro);
   }
   StatusLine status;
@@ -192,7 +194,11 @@ int run_loop(const RunOptions& o) {
   }
 
   std::optional<sim::ScoreReport> score;
-  if (auto* simulated = hw->simulator()) score = simulated->score().report();
+  if (auto* simulated = hw->simulator()) {
+    const sim::Score full = simulated->score();
+    score = full.report();
+    if (!o.score_out.empty()) full.write_json(o.score_out);
+  }
 
   std::cout << fmt::format("softpick run: {} — {}\n", config.name, summary.stop_reason);
   std::cout << fmt::format("  picks attempted {}, succeeded {} ({:.1f} %), {:.1f} picks/min, cycle median {:.2f} s "
@@ -230,6 +236,7 @@ CommandRunner register_run(CLI::App& app) {
   cmd->add_option("--picks", o->picks, "Stop after N grasp attempts")->check(CLI::PositiveNumber);
   cmd->add_option("--duration", o->duration_s, "Stop after S seconds")->check(CLI::PositiveNumber);
   cmd->add_option("--report", o->report, "Write the run report (JSON) here");
+  cmd->add_option("--score-out", o->score_out, "Simulated cell only: write its ground-truth score (every fruit's fate) here");
   cmd->add_option("--record", o->record, "Record the session (frames + poses) into this new folder");
   cmd->add_option("--log-dir", o->log_dir, "Folder for softpick.log (rotating) and the pick log (default logs)");
   cmd->add_option("--scene", o->scene, "Simulated cell only: run this scene instead of the config's");

@@ -117,6 +117,8 @@ FixedHeightModel read_back_projection(const YamlMap& m) {
   b.fruit_half_height_m = m.number_or("fruit_half_height_m", b.fruit_half_height_m, 0.0, 0.3);
   b.literal_scale = m.number_or("literal_scale", b.literal_scale, 1e-6, 100);
   b.min_ray_plane_cos = m.number_or("min_ray_plane_cos", b.min_ray_plane_cos, 1e-4, 1.0);
+  b.height_from_diameter = m.boolean_or("height_from_diameter", b.height_from_diameter);
+  b.height_ratio = m.number_or("height_ratio", b.height_ratio, 0.1, 1.0);
   m.finish();
   return b;
 }

@@ -11,11 +11,14 @@
 namespace softpick::sim {
 
 LinearServo::LinearServo(const UrKinematics& kinematics, const JointVector& q_start_rad, double speed_m_s,
-                         double max_rot_speed_rad_s, double max_joint_speed_rad_s)
+                         double max_rot_speed_rad_s, double max_joint_speed_rad_s, double max_accel_m_s2)
     : kin_(kinematics),
       speed_m_s_(speed_m_s),
       max_rot_speed_rad_s_(max_rot_speed_rad_s),
-      max_joint_speed_rad_s_(max_joint_speed_rad_s) {
+      max_joint_speed_rad_s_(max_joint_speed_rad_s),
+      max_accel_m_s2_(max_accel_m_s2) {
+  if (std::isnan(max_accel_m_s2) || !(max_accel_m_s2 > 0))
+    throw InputError(fmt::format("servo: acceleration limit {} m/s² must be > 0", max_accel_m_s2));
   if (!std::isfinite(speed_m_s) || !(speed_m_s > 0) || !std::isfinite(max_rot_speed_rad_s) ||
       !(max_rot_speed_rad_s > 0) || std::isnan(max_joint_speed_rad_s) || !(max_joint_speed_rad_s > 0))
     throw InputError(fmt::format("servo: speed {} m/s, rotation speed {} rad/s and joint speed {} rad/s must be > 0 "
@@ -36,7 +39,13 @@ const MotionSample& LinearServo::step(const Eigen::Isometry3d& target, double dt
   double alpha = 1.0;
   if (dist_m > speed_m_s_ * dt_s) alpha = speed_m_s_ * dt_s / dist_m;
   if (ang_rad > max_rot_speed_rad_s_ * dt_s) alpha = std::min(alpha, max_rot_speed_rad_s_ * dt_s / ang_rad);
-  const Eigen::Isometry3d next_pose = alpha < 1.0 ? segment.at(alpha) : target;
+  Eigen::Isometry3d next_pose = alpha < 1.0 ? segment.at(alpha) : target;
+  Eigen::Vector3d v_next = segment.translation_m() * (alpha / dt_s);
+  const Eigen::Vector3d dv = v_next - state_.linear_velocity_m_s;
+  if (dv.norm() > max_accel_m_s2_ * dt_s) {
+    v_next = state_.linear_velocity_m_s + dv * (max_accel_m_s2_ * dt_s / dv.norm());
+    next_pose.translation() = state_.pose.translation() + v_next * dt_s;
+  }
   const JointVector q_prev = *state_.q_rad;
   const IkResult ik = kin_.try_closest_ik(next_pose, q_prev);
   if (!ik)
@@ -44,7 +53,7 @@ const MotionSample& LinearServo::step(const Eigen::Isometry3d& target, double dt
                                     format_ur_pose(ur_pose_from_isometry(next_pose)), ik.reason));
   MotionSample next;
   next.pose = next_pose;
-  next.linear_velocity_m_s = segment.translation_m() * (alpha / dt_s);
+  next.linear_velocity_m_s = v_next;
   next.angular_velocity_rad_s = segment.rotation_vector_rad() * (alpha / dt_s);
   JointVector qd{};
   for (std::size_t j = 0; j < 6; ++j) {

@@ -157,6 +157,8 @@ struct SimController::Impl final : RtdeDataSource {
     UrPose target{};
     double speed = 0, acceleration = 0;
   };
+  // A command acknowledged while the previous motion brakes to rest; it starts then.
+  std::optional<CommandInputs> preempting;
 
   CommandInputs read_commands() const {
     CommandInputs c;
@@ -204,6 +206,7 @@ struct SimController::Impl final : RtdeDataSource {
   }
 
   void brake(double accel_m_s2) {
+    preempting.reset();  // a stop (or a fault) wins over a command waiting for the arm to stop
     if (!motion && !servo) return;
     servo.reset();
     try {
@@ -232,6 +235,18 @@ struct SimController::Impl final : RtdeDataSource {
       } else {
         program_state = regs::ProgramState::done;
       }
+      return;
+    }
+    // A command that replaces a running motion waits for the arm to come to
+    // rest first, as the script's motion thread does (stopl before the new move):
+    // jumping from one velocity to another would be an impossible acceleration
+    // (and would shake a held fruit out of the fingers).
+    if ((motion || servo) && (v_lin.norm() > 1e-6 || v_ang.norm() > 1e-6)) {
+      brake(kPreemptStopAccelMS2);
+      preempting = c;
+      ack_sequence = c.sequence;
+      program_state = regs::ProgramState::moving;
+      program_error = regs::ProgramError::none;
       return;
     }
     if (c.code == CommandCode::servo_linear) return start_servo(c);
@@ -269,7 +284,9 @@ struct SimController::Impl final : RtdeDataSource {
     }
     // A running motion is replaced at once, as the other commands here do.
     motion.reset();
-    servo.emplace(kinematics, q, c.speed, kServoMaxRotSpeedRadS, options.max_joint_speed_rad_s);
+    // servoj's smoothing: twice the robot's linear acceleration ceiling.
+    servo.emplace(kinematics, q, c.speed, kServoMaxRotSpeedRadS, options.max_joint_speed_rad_s,
+                  2 * options.max_linear_accel_m_s2);
     servo_target = c.target;
     ack_sequence = c.sequence;
     program_state = regs::ProgramState::moving;
@@ -359,7 +376,13 @@ struct SimController::Impl final : RtdeDataSource {
         v_lin.setZero();
         v_ang.setZero();
         qd = {};
-        if (program_state == regs::ProgramState::moving) program_state = regs::ProgramState::done;
+        if (preempting) {
+          const CommandInputs next = *preempting;  // the arm is at rest now: start the waiting command
+          preempting.reset();
+          execute(next);
+        } else if (program_state == regs::ProgramState::moving) {
+          program_state = regs::ProgramState::done;
+        }
       }
     }
     history.emplace_back(t_s, flange);

@@ -40,10 +40,13 @@ World::World(Scene scene, std::optional<std::uint32_t> seed)
   if (scene_.is_static()) {
     populate_static();
   } else {
-    // Start with a populated belt, as if it had been running: arrivals from the
-    // instant a fruit arriving then would reach the end now.
+    // Start with a populated belt, as if it had been running: arrivals from about
+    // the instant a fruit arriving then would reach the end now, at a seeded phase
+    // within one interval (else, with arrivals sparser than the belt is long, the
+    // only fruit would sit exactly at the end).
     const auto& b = scene_.belt;
-    next_arrival_s_ = -(b.end_m - b.start_m) / b.speed_m_s;
+    std::uniform_real_distribution<double> phase(0.0, 1.0);
+    next_arrival_s_ = -(b.end_m - b.start_m) / b.speed_m_s + scene_.fruit.spawn_interval_s * phase(rng_);
     advance_to(0.0);
   }
 }

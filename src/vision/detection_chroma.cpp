@@ -110,13 +110,21 @@ BeltEstimate estimate_belt(const cv::Mat& half, const ChromaParams& p) {
 /// One row of the 8-bit distance image: min(255, |(r, g) − belt| · to8), or 0 where
 /// R+G+B < dark_limit. 16 pixels per step with OpenCV's universal intrinsics (the
 /// compiler's -O2 does not vectorize the interleaved-uchar-to-float arithmetic).
-void distance_row(const uchar* bgr, uchar* out, int n, float belt_r, float belt_g, float to8, int dark_limit) {
+/// Neutral pixels darker than this multiple of the belt's intensity are background.
+constexpr double kGreyBrightFactor = 2.0;
+
+void distance_row(const uchar* bgr, uchar* out, int n, float belt_r, float belt_g, float to8, int dark_limit,
+                  float grey_limit, int grey_bright_limit) {
   int x = 0;
+  constexpr float kThird = 1.0f / 3.0f;
+  const float grey2 = grey_limit * grey_limit;
 #if CV_SIMD128
   const cv::v_float32x4 vr0 = cv::v_setall_f32(belt_r), vg0 = cv::v_setall_f32(belt_g);
   const cv::v_float32x4 vscale = cv::v_setall_f32(to8), vmax = cv::v_setall_f32(255.0f);
   const cv::v_float32x4 vone = cv::v_setall_f32(1.0f), vzero = cv::v_setall_f32(0.0f);
   const cv::v_float32x4 vdark = cv::v_setall_f32(static_cast<float>(dark_limit));
+  const cv::v_float32x4 vthird = cv::v_setall_f32(kThird), vgrey2 = cv::v_setall_f32(grey2);
+  const cv::v_float32x4 vbright = cv::v_setall_f32(static_cast<float>(grey_bright_limit));
   auto quarter = [&](const cv::v_uint32x4& b, const cv::v_uint32x4& g, const cv::v_uint32x4& r) {
     const cv::v_float32x4 fb = cv::v_cvt_f32(cv::v_reinterpret_as_s32(b));
     const cv::v_float32x4 fg = cv::v_cvt_f32(cv::v_reinterpret_as_s32(g));
@@ -126,6 +134,8 @@ void distance_row(const uchar* bgr, uchar* out, int n, float belt_r, float belt_
     const cv::v_float32x4 dr = fr * inv - vr0, dg = fg * inv - vg0;
     cv::v_float32x4 d = cv::v_min(cv::v_sqrt(dr * dr + dg * dg) * vscale, vmax);
     d = cv::v_select(sum < vdark, vzero, d);
+    const cv::v_float32x4 nr = fr * inv - vthird, ng = fg * inv - vthird;
+    d = cv::v_select((nr * nr + ng * ng < vgrey2) & (sum < vbright), vzero, d);
     return cv::v_trunc(d);
   };
   for (; x + 16 <= n; x += 16) {
@@ -153,7 +163,9 @@ void distance_row(const uchar* bgr, uchar* out, int n, float belt_r, float belt_
     const float dr = static_cast<float>(px[2]) * inv - belt_r;
     const float dg = static_cast<float>(px[1]) * inv - belt_g;
     const float d = std::min(255.0f, std::sqrt(dr * dr + dg * dg) * to8);
-    out[x] = s < dark_limit ? uchar{0} : static_cast<uchar>(d);
+    const float nr = static_cast<float>(px[2]) * inv - kThird, ng = static_cast<float>(px[1]) * inv - kThird;
+    const bool grey = nr * nr + ng * ng < grey2 && s < grey_bright_limit;
+    out[x] = (s < dark_limit || grey) ? uchar{0} : static_cast<uchar>(d);
   }
 }
 
@@ -302,12 +314,18 @@ std::vector<DetectedFruit> detect_chroma(const cv::Mat& bgr, const ChromaParams&
   const int dark_limit =
       std::max(kMinIntensity, static_cast<int>(std::lround(params.min_relative_intensity * belt.intensity)));
 
+  // Neutral grey that is not bright (belt rails, the floor beside the belt, grey
+  // stains) is background: no fruit is grey, and a fruit overhanging the belt's
+  // edge must not merge with the floor into one oversized blob. Bright neutral
+  // pixels (specular highlights on a fruit) stay, so fruit masks keep no holes.
+  const int grey_bright_limit = static_cast<int>(std::lround(kGreyBrightFactor * belt.intensity));
   // 3. Distance image, 8 bits: 0 … saturation_distance → 0 … 255.
   const float br = static_cast<float>(belt.r), bgc = static_cast<float>(belt.g);
   const float to8 = static_cast<float>(255.0 / params.saturation_distance);
   dist8.create(half.size(), CV_8U);
   for (int y = 0; y < half.rows; ++y) {
-    distance_row(half.ptr<uchar>(y), dist8.ptr<uchar>(y), half.cols, br, bgc, to8, dark_limit);
+    distance_row(half.ptr<uchar>(y), dist8.ptr<uchar>(y), half.cols, br, bgc, to8, dark_limit,
+                 static_cast<float>(params.grey_chroma_limit), grey_bright_limit);
   }
   const double otsu8 = cv::threshold(dist8, binary, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
   st.otsu_threshold = otsu8 / to8;

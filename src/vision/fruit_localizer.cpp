@@ -10,9 +10,14 @@ Eigen::Vector3d FruitLocalizer::locate(const Eigen::Vector2d& pixel, const Eigen
     const Eigen::Vector3d p_camera = back_project_literal(camera_.intrinsics().camera_matrix(), pixel, model_.literal_scale);
     return T_base_flange * T_flange_camera_ * p_camera;
   }
+  return locate_at_height(pixel, T_base_flange, model_.plane_z_m());
+}
+
+Eigen::Vector3d FruitLocalizer::locate_at_height(const Eigen::Vector2d& pixel, const Eigen::Isometry3d& T_base_flange,
+                                                 double plane_z_m) const {
   PlaneBackProjection options;
   options.min_ray_plane_cos = model_.min_ray_plane_cos;
-  return back_project_to_plane(camera_, pixel, T_base_flange, T_flange_camera_, model_.plane_z_m(), options);
+  return back_project_to_plane(camera_, pixel, T_base_flange, T_flange_camera_, plane_z_m, options);
 }
 
 }  // namespace softpick

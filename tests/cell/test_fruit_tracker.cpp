@@ -319,17 +319,20 @@ TEST(FruitTracker, ColdVelocityGatesPickingAndTheBeltEstimateWarmsNewTracks) {
   ASSERT_TRUE(tracker.belt_velocity().has_value());
   EXPECT_NEAR(tracker.belt_velocity()->x(), v, 0.005);
   EXPECT_NEAR(tracker.belt_velocity()->y(), 0.0, 0.005);
-  // A second fruit arriving now starts at the belt's velocity: pickable after min_hits.
+  // A second fruit arriving now starts at the belt's velocity (σ 20 mm/s instead of
+  // 500 mm/s): it needs fewer frames than the first one did.
   const double t0 = 40 * dt;
-  for (int k = 0; k < c.min_hits; ++k) {
+  int second_to_pickable = -1;
+  for (int k = 0; k < 40 && second_to_pickable < 0; ++k) {
     const double t = t0 + k * dt;
-    tracker.update(t, {observe({-0.2 + v * (t - 40 * dt) + v * 40 * dt, -0.4, 0.03}, rng),
-                       observe({-0.2 + v * (t - t0), -0.3, 0.03}, rng)},
-                   kAlwaysInView);
+    const auto ids = tracker.update(t, {observe({-0.2 + v * t, -0.4, 0.03}, rng),
+                                        observe({-0.2 + v * (t - t0), -0.3, 0.03}, rng)},
+                                    kAlwaysInView);
+    for (const auto* track : tracker.pickable(t))
+      if (track->id == ids[1]) second_to_pickable = k + 1;
   }
-  const auto pickable = tracker.pickable(t0 + (c.min_hits - 1) * dt);
-  EXPECT_EQ(pickable.size(), 2u);
-  for (const auto* track : pickable) EXPECT_NEAR(track->velocity_m_s().x(), v, 0.02);
+  ASSERT_GT(second_to_pickable, 0);
+  EXPECT_LT(second_to_pickable, frames_to_pickable);
 }
 
 }  // namespace

@@ -165,17 +165,20 @@ TEST_F(GraspPlannerTest, FruitLeavingTheWindowIsRejectedWithNumbers) {
   const std::string numbers = fmt::format("(x {:.3f} m > 0.350 m at t+{:.2f} s)", 0.30 + 0.1 * t, t);
   EXPECT_NE(r.reason.find("before the intercept " + numbers), std::string::npos) << r.reason << " vs " << numbers;
 
-  // Inside the window at the intercept, past it by the end of the lift.
-  const auto late = planner().plan(make_track(10, {0.20, -0.4, 0.03}, {0.1, 0.0}, 0.0), 0.0, look);
+  // Inside the window at the intercept, past it when the lift starts (the arm
+  // follows the fruit until then; the lift itself leaves the belt).
+  const double x0 = 0.22;
+  const auto late = planner().plan(make_track(10, {x0, -0.4, 0.03}, {0.1, 0.0}, 0.0), 0.0, look);
   ASSERT_TRUE(std::holds_alternative<PlanRejection>(late));
   t = 0;
   for (int k = 0; k < 200; ++k)
-    t = reference_move_s((Eigen::Vector3d(0.20 + 0.1 * t, -0.4, 0.23) - look.translation()).norm(), 0.5, 2.0);
-  EXPECT_LT(0.20 + 0.1 * t, 0.35) << "inside at the intercept";
-  // Descent 0.08/0.25, hold max(0.17, 0.15), lift 0.12 m at 0.25 m/s under 2 m/s².
-  const double lift_end = t + 0.32 + 0.17 + reference_move_s(0.12, 0.25, 2.0);
-  const std::string late_numbers = fmt::format("(x {:.3f} m > 0.350 m at t+{:.2f} s)", 0.20 + 0.1 * lift_end, lift_end);
-  EXPECT_NE(std::get<PlanRejection>(late).reason.find("before the end of the lift " + late_numbers), std::string::npos)
+    t = reference_move_s((Eigen::Vector3d(x0 + 0.1 * t, -0.4, 0.23) - look.translation()).norm(), 0.5, 2.0);
+  ASSERT_LT(x0 + 0.1 * t, 0.35) << "inside at the intercept";
+  // Descent 0.08/0.25, hold max(0.17, 0.15).
+  const double lift_start = t + 0.32 + 0.17;
+  ASSERT_GT(x0 + 0.1 * lift_start, 0.35) << "outside when the lift starts";
+  const std::string late_numbers = fmt::format("(x {:.3f} m > 0.350 m at t+{:.2f} s)", x0 + 0.1 * lift_start, lift_start);
+  EXPECT_NE(std::get<PlanRejection>(late).reason.find("before the lift " + late_numbers), std::string::npos)
       << std::get<PlanRejection>(late).reason << " vs " << late_numbers;
 }
 

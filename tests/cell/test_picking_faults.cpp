@@ -6,9 +6,12 @@
 #include <fmt/format.h>
 
 #include <atomic>
+#include <fstream>
+#include <iterator>
 #include <thread>
 
 #include "picking_rig.hpp"
+#include "support/temp_dir.hpp"
 #include "softpick/core/errors.hpp"
 
 namespace softpick {
@@ -255,15 +258,26 @@ TEST(PickingFaults, TargetsOutsideTheWorkspaceAreRefusedWithAReason) {
 }
 
 TEST(PickingFaults, NothingToPickWaitsInsteadOfSpinning) {
-  Rig rig("calibration.yaml", 1);  // a stopped belt with a checkerboard and no fruit
-  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history());
+  // An empty stopped belt: the calibration scene without its checkerboard.
+  testing::TempDir dir;
+  std::ifstream in(testing::source_path("config/scenes/calibration.yaml"));
+  std::string scene((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string board = "checkerboard:\n  enabled: true";
+  ASSERT_NE(scene.find(board), std::string::npos);
+  scene.replace(scene.find(board), board.size(), "checkerboard:\n  enabled: false");
+  const auto scene_file = dir / "empty_belt.yaml";
+  { std::ofstream(scene_file) << scene; }
+  CellConfig config = sim_config("calibration.yaml", 1);
+  config.sim.scene_file = scene_file;
+  auto hw = CellHardware::create(config);
+  PickingCell cell(config, hw->arm(), hw->valve(), hw->camera(), hw->pose_history());
   RunLimits limits;
   limits.duration_s = 2.0;
   const RunSummary s = cell.run(limits);
   EXPECT_FALSE(s.fault) << s.stop_reason;
   EXPECT_EQ(s.picks_attempted, 0);
   const auto waits = reasons_into(cell.state_machine(), CellState::detect);
-  EXPECT_TRUE(any_contains(waits, ": waiting 0.1 s")) << joined(waits);  // the board is detected, not pickable
+  EXPECT_TRUE(any_contains(waits, "nothing detected: waiting 0.1 s")) << joined(waits);
   // The camera runs at up to 30 frames/s; waiting 0.1 s between looks keeps it under ~10/s.
   EXPECT_LE(s.frames, 25);
   EXPECT_GE(s.frames, 3);

@@ -117,7 +117,7 @@ INSTANTIATE_TEST_SUITE_P(
                   "expected one of threshold, chroma, got 'hsv'", "method: hsv"},
         BadConfig{"bad link", sim_with("link: sim ", "link: ethercat "), "arm.link",
                   "expected one of sim, rtde, modbus, got 'ethercat'", "link: ethercat"},
-        BadConfig{"short pose", sim_with("look_pose: [0.0, -0.40, 0.45, 3.14159265, 0.0, 0.0]", "look_pose: [0.0, -0.40, 0.45]"),
+        BadConfig{"short pose", sim_with("look_pose: [-0.06, -0.40, 0.50, 3.14159265, 0.0, 0.0]", "look_pose: [0.0, -0.40, 0.45]"),
                   "look_pose", "expected a list of 6 numbers, got a list of 3", "look_pose:"},
         BadConfig{"non-numeric list element", sim_with("workspace_min_m: [-0.70,", "workspace_min_m: [low,"),
                   "arm.workspace_min_m", "element 0 of the list: expected a finite number, got 'low'", "workspace_min_m"},

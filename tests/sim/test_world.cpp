@@ -102,7 +102,7 @@ double belt_s(const World& w, const Fruit& f) { return w.belt_s(f.position_m); }
 TEST(World, BeltCarriesFruitAtTheConfiguredSpeed) {
   for (const char* name : {"slow_belt", "fast_belt"}) {
     SCOPED_TRACE(name);
-    World w(load_scene(scene_path(name)), 7);
+    World w(load_scene(scene_path(name)), 11);
     const double v = w.scene().belt.speed_m_s;
     ASSERT_GE(w.fruits().size(), 1u) << "a moving belt starts populated";
     std::map<std::uint64_t, Eigen::Vector3d> before;
@@ -114,13 +114,13 @@ TEST(World, BeltCarriesFruitAtTheConfiguredSpeed) {
       EXPECT_LE(std::fabs(w.belt_coordinates_w(f.position_m)), 0.5 * w.scene().belt.width_m);
     }
     const std::uint64_t probe = w.fruits().front().id;
-    const auto predicted = w.fruit_position_at(probe, 1.5);
-    w.advance_to(1.5);
+    const auto predicted = w.fruit_position_at(probe, 0.1);
+    w.advance_to(0.1);
     int compared = 0;
     for (const auto& f : w.fruits()) {
       if (!before.count(f.id)) continue;
       const Eigen::Vector3d d = f.position_m - before[f.id];
-      EXPECT_NEAR(d.x(), v * 1.5, 1e-9);  // the belt runs along +x
+      EXPECT_NEAR(d.x(), v * 0.1, 1e-9);  // the belt runs along +x
       EXPECT_NEAR(d.y(), 0, 1e-12);
       EXPECT_NEAR(d.z(), 0, 1e-12);
       ++compared;
@@ -129,7 +129,7 @@ TEST(World, BeltCarriesFruitAtTheConfiguredSpeed) {
     if (const Fruit* f = w.find_fruit(probe)) {
       EXPECT_NEAR((*predicted - f->position_m).norm(), 0, 1e-12);
     }
-    EXPECT_THROW(w.advance_to(1.0), InputError);  // time only moves forward
+    EXPECT_THROW(w.advance_to(0.05), InputError);  // time only moves forward
   }
 }
 

@@ -23,7 +23,7 @@ struct FrameResult {
   std::vector<DetectedFruit> detections;
   std::vector<std::optional<FruitObservation>> observations;  ///< per detection; nullopt: could not be localised
   std::vector<int> track_ids;                  ///< per detection; 0 when not localised
-  std::vector<std::string> localisation_errors;///< one per detection that could not be localised
+  std::vector<std::string> localisation_errors;///< one per detection not localised (border, geometry)
   std::optional<GraspPlan> plan;               ///< the chosen grasp, if any
   std::vector<PlanRejection> rejections;
   double detect_s = 0, localise_s = 0, track_s = 0, plan_s = 0;  ///< compute time per stage [s]
@@ -41,6 +41,9 @@ class FramePipeline {
 
   /// Whether a base-frame point projects inside the frame taken from T_base_flange.
   bool in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange, double margin_px = 10) const;
+
+  /// A detection cut by the image border (its centroid is not the fruit's).
+  bool touches_border(const DetectedFruit& d) const;
 
   FruitTracker& tracker() noexcept { return tracker_; }
   const FruitTracker& tracker() const noexcept { return tracker_; }

@@ -87,8 +87,9 @@ struct TrackingConfig {
   double initial_speed_sigma_m_s = 0.5; ///< σ of a new track's velocity [m/s]
   double gate_m = 0.03;               ///< max distance prediction → detection to associate [m]
   int min_hits = 2;                   ///< frames before a track may be picked
-  /// A track may be picked only once its velocity is known this well (1 σ) [m/s].
-  double max_velocity_sigma_m_s = 0.01;
+  /// A track may be picked only once its velocity is known this well (1 σ) [m/s]:
+  /// the prediction error at closure grows as σ_v × (time from the last frame).
+  double max_velocity_sigma_m_s = 0.003;
   int max_missed_frames = 8;          ///< frames in view without a detection before a track is dropped
   /// Prior belt velocity in base x–y [m/s] (new tracks start with it); [0, 0] when unknown.
   std::array<double, 2> belt_velocity_prior_m_s{0.0, 0.0};

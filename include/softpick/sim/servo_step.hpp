@@ -6,6 +6,11 @@
 // fraction so the path is the straight movel-like segment toward the target,
 // and the joints are the IK solution closest to the previous ones. It has no
 // end of its own: the caller stops it (new command, stop, watchdog).
+//
+// The translation's change of velocity per cycle is bounded by max_accel (a
+// real arm cannot jump from rest to the belt's speed, and servoj smooths its
+// target): when the PC's target updates come late and then catch up, the arm
+// does not jerk — a jerk that would shake a held fruit out of the fingers.
 #include <Eigen/Geometry>
 #include <limits>
 
@@ -23,7 +28,8 @@ class LinearServo {
   /// (max_joint_speed_rad_s may be infinite).
   LinearServo(const UrKinematics& kinematics, const JointVector& q_start_rad, double speed_m_s,
               double max_rot_speed_rad_s = kServoMaxRotSpeedRadS,
-              double max_joint_speed_rad_s = std::numeric_limits<double>::infinity());
+              double max_joint_speed_rad_s = std::numeric_limits<double>::infinity(),
+              double max_accel_m_s2 = std::numeric_limits<double>::infinity());
 
   /// One control cycle of dt_s (> 0) toward `target`. The sample's velocities
   /// are the step divided by dt, so pose, velocity and joints agree. Throws
@@ -40,6 +46,7 @@ class LinearServo {
   double speed_m_s_;
   double max_rot_speed_rad_s_;
   double max_joint_speed_rad_s_;
+  double max_accel_m_s2_;
   MotionSample state_;
 };
 

@@ -48,6 +48,9 @@ struct ChromaParams {
   /// fruit: their chromaticity is unreliable, and dark stains (mud, bruised leaves)
   /// can share a fruit's hue. A ratio, so global brightness changes cancel out.
   double min_relative_intensity = 0.5;
+  /// Pixels within this chroma distance of neutral grey (1/3, 1/3) and not bright
+  /// (below twice the belt's intensity) are background: rails, floor, grey stains.
+  double grey_chroma_limit = 0.04;
   /// Chroma distances are saturated at this value before Otsu's threshold, so that a
   /// few very saturated fruit cannot pull the threshold above paler fruit.
   double saturation_distance = 0.15;
