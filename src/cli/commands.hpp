@@ -15,5 +15,6 @@ CommandRunner register_arm(CLI::App& app);
 CommandRunner register_valve(CLI::App& app);
 CommandRunner register_run(CLI::App& app);
 CommandRunner register_calibrate(CLI::App& app);
+CommandRunner register_dry_run(CLI::App& app);
 
 }  // namespace softpick::cli

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   add(softpick::cli::register_valve);
   add(softpick::cli::register_run);
   add(softpick::cli::register_calibrate);
+  add(softpick::cli::register_dry_run);
 
   try {
     app.parse(argc, argv);

@@ -1,0 +1,101 @@
+// `softpick dry-run` as a user runs it: a session recorded by `softpick run
+// --record` replays to the same plans.jsonl, bad frames are named, a missing
+// source is bad input (exit 2) naming it.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "support/run_command.hpp"
+#include "support/temp_dir.hpp"
+
+namespace softpick {
+namespace {
+
+using testing::run_command;
+using testing::softpick_cli;
+using testing::TempDir;
+
+std::vector<std::string> read_lines(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
+std::string read_all(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+TEST(CliDryRun, ReplaysARecordedRunToTheSamePlans) {
+  TempDir tmp;
+  const auto session = tmp / "session";
+  const auto rec = run_command({softpick_cli(), "run", "--picks", "2", "--record", session.string(), "--log-dir",
+                                (tmp / "logs").string()},
+                               240);
+  ASSERT_EQ(rec.exit_code, 0) << rec.out << rec.err;
+  if (rec.err.find("(0 dropped") == std::string::npos)
+    GTEST_SKIP() << "the recorder dropped frames on this loaded machine: nothing to compare\n" << rec.err;
+  const auto out = tmp / "out";
+  const auto r = run_command({softpick_cli(), "dry-run", session.string(), "--out", out.string()}, 240);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("the session's copy"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("planned picks"), std::string::npos) << r.out;
+  const auto live = read_lines(session / "plans.jsonl");
+  const auto replay = read_lines(out / "frames.jsonl");
+  ASSERT_FALSE(live.empty());
+  ASSERT_EQ(replay.size(), live.size());
+  for (std::size_t i = 0; i < live.size(); ++i) EXPECT_EQ(replay[i], live[i]) << "line " << i + 1;
+  int plans = 0;
+  for (const auto& l : live) plans += l.find("\"plan\":{") != std::string::npos;
+  EXPECT_GE(plans, 1);
+  const std::string summary = read_all(out / "summary.json");
+  EXPECT_NE(summary.find("\"planned_picks\":" + std::to_string(plans)), std::string::npos) << summary;
+}
+
+TEST(CliDryRun, NamesBadFramesAndGoesOn) {
+  TempDir tmp;
+  const auto dir = tmp / "frames";
+  std::filesystem::create_directories(dir);
+  const cv::Mat good = cv::imread((testing::source_dir() / "tests/data/sample_belt.png").string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(good.empty());
+  ASSERT_TRUE(cv::imwrite((dir / "a.png").string(), good));
+  tmp.write("frames/b_zero.png", "");
+  ASSERT_TRUE(cv::imwrite((dir / "c.png").string(), good));
+  const auto out = tmp / "out";
+  const auto r = run_command({softpick_cli(), "dry-run", dir.string(), "--out", out.string(), "--no-annotate",
+                              "--pose", "0,-0.4,0.45,3.14159265358979,0,0"},
+                             120);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("2 processed"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("bad frame b_zero.png: empty file"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("poses from --pose"), std::string::npos) << r.out;
+  EXPECT_EQ(read_lines(out / "frames.jsonl").size(), 2u);
+  EXPECT_FALSE(std::filesystem::exists(out / "annotated"));
+  // --quiet: nothing on stdout for scripts, the outputs still written.
+  const auto q = run_command({softpick_cli(), "dry-run", dir.string(), "--out", (tmp / "q").string(), "--quiet"}, 120);
+  ASSERT_EQ(q.exit_code, 0) << q.out << q.err;
+  EXPECT_EQ(q.out, "");
+  EXPECT_NE(q.err.find("b_zero.png"), std::string::npos) << q.err;  // warnings still name the bad frame
+  EXPECT_TRUE(std::filesystem::exists(tmp / "q" / "summary.json"));
+}
+
+TEST(CliDryRun, MissingSourceExitsTwoNamingIt) {
+  TempDir tmp;
+  const auto missing = tmp / "nowhere";
+  const auto r = run_command({softpick_cli(), "dry-run", missing.string(), "--out", (tmp / "out").string()}, 60);
+  EXPECT_EQ(r.exit_code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find(missing.string()), std::string::npos) << r.err;
+  const auto bad_pose = run_command({softpick_cli(), "dry-run", (testing::source_dir() / "tests/data").string(),
+                                     "--out", (tmp / "out2").string(), "--pose", "1,2,3"},
+                                    60);
+  EXPECT_EQ(bad_pose.exit_code, 2) << bad_pose.out << bad_pose.err;
+  EXPECT_NE(bad_pose.err.find("1,2,3"), std::string::npos) << bad_pose.err;
+}
+
+}  // namespace
+}  // namespace softpick
