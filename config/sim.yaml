@@ -49,6 +49,7 @@ vision:
     max_area_px: 200000
     split_touching: true
     min_chroma_distance: 0.04
+    min_relative_intensity: 0.25
 
 back_projection:
   mode: plane               # plane (ray ∩ z = belt + half-height) | literal (the paper's K⁻¹[u v 1]·s)

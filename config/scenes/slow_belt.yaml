@@ -39,7 +39,7 @@ distractors:
   stains: 10
 camera:
   # The TRUE physical camera the simulation renders with. It differs from the
-  # nominal calibration in calib/sim_intrinsics.yaml and calib/sim_handeye.yaml
+  # nominal calibration in calib/sim_nominal_intrinsics.yaml and calib/sim_nominal_handeye.yaml
   # (fx = fy = 610, cx 320, cy 240, k1 -0.12, k2 0.05; camera 60 mm ahead and
   # 45 mm below the flange, no rotation) by realistic amounts, so calibrating the
   # cell matters. Every scene describes the same camera.

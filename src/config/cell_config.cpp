@@ -99,6 +99,8 @@ VisionConfig read_vision(const YamlMap& m) {
     p.belt_r = c.number_or("belt_r", p.belt_r, -1, 1);
     p.belt_g = c.number_or("belt_g", p.belt_g, -1, 1);
     p.min_chroma_distance = c.number_or("min_chroma_distance", p.min_chroma_distance, 0.0, 1.0);
+    p.min_relative_intensity = c.number_or("min_relative_intensity", p.min_relative_intensity, 0.0, 1.0);
+    p.grey_chroma_limit = c.number_or("grey_chroma_limit", p.grey_chroma_limit, 0.0, 0.3);
     c.finish();
   }
   const auto d = m.fixed_numbers_or<2>("belt_direction_px", {v.chroma.belt_dir_u, v.chroma.belt_dir_v});

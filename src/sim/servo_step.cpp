@@ -41,9 +41,30 @@ const MotionSample& LinearServo::step(const Eigen::Isometry3d& target, double dt
   if (ang_rad > max_rot_speed_rad_s_ * dt_s) alpha = std::min(alpha, max_rot_speed_rad_s_ * dt_s / ang_rad);
   Eigen::Isometry3d next_pose = alpha < 1.0 ? segment.at(alpha) : target;
   Eigen::Vector3d v_next = segment.translation_m() * (alpha / dt_s);
-  const Eigen::Vector3d dv = v_next - state_.linear_velocity_m_s;
-  if (dv.norm() > max_accel_m_s2_ * dt_s) {
-    v_next = state_.linear_velocity_m_s + dv * (max_accel_m_s2_ * dt_s / dv.norm());
+  if (std::isfinite(max_accel_m_s2_)) {
+    // servoj-like smoothing: follow the target's own velocity (estimated from
+    // how its register moves) plus a closing velocity that can always brake in
+    // time (√(2·a·e)), within the acceleration bound — no jerk when the PC's
+    // updates come late and catch up, and no overshoot.
+    target_elapsed_s_ += dt_s;
+    const Eigen::Vector3d target_p = target.translation();
+    if (have_target_ && (target_p - last_target_m_).norm() > 1e-9) {
+      const Eigen::Vector3d v_meas = (target_p - last_target_m_) / target_elapsed_s_;
+      target_velocity_m_s_ = 0.5 * (target_velocity_m_s_ + v_meas);
+      target_elapsed_s_ = 0;
+    } else if (target_elapsed_s_ > 0.05) {
+      target_velocity_m_s_.setZero();  // the target has stopped
+    }
+    last_target_m_ = target_p;
+    have_target_ = true;
+    const Eigen::Vector3d e = target_p - state_.pose.translation();
+    const double d = e.norm();
+    Eigen::Vector3d v_des = target_velocity_m_s_;
+    if (d > 1e-12) v_des += e / d * std::min(d / dt_s, std::sqrt(max_accel_m_s2_ * d));
+    if (v_des.norm() > speed_m_s_) v_des *= speed_m_s_ / v_des.norm();
+    const Eigen::Vector3d dv = v_des - state_.linear_velocity_m_s;
+    v_next = dv.norm() > max_accel_m_s2_ * dt_s ? Eigen::Vector3d(state_.linear_velocity_m_s + dv * (max_accel_m_s2_ * dt_s / dv.norm()))
+                                                : v_des;
     next_pose.translation() = state_.pose.translation() + v_next * dt_s;
   }
   const JointVector q_prev = *state_.q_rad;

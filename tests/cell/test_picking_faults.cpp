@@ -70,9 +70,32 @@ class FailingValve final : public Valve {
 struct Rig {
   explicit Rig(const std::string& scene = "static_table.yaml", std::uint32_t seed = 3)
       : config(sim_config(scene, seed)), hw(CellHardware::create(config)) {}
+  // Injection threads finish before the cell and the simulator go away.
+  ~Rig() {
+    for (auto& t : injections)
+      if (t.joinable()) t.join();
+  }
   CellConfig config;
   std::unique_ptr<CellHardware> hw;
+  std::vector<std::thread> injections;
+  std::atomic<bool> injected{false};
+
   sim::SimController& controller() { return hw->simulator()->controller(); }
+  /// Options whose transition observer runs `inject` (on its own thread) the
+  /// first time the cell enters `at`.
+  PickingCellOptions inject_at(CellState at, std::function<void()> inject) {
+    PickingCellOptions o;
+    o.on_transition = [this, at, inject = std::move(inject)](const CellTransition& t) {
+      if (t.to == at && !injected.exchange(true)) injections.emplace_back(inject);
+    };
+    return o;
+  }
+  RunSummary run(PickingCell& cell, std::optional<int> picks, double duration_s = 60) {
+    RunLimits limits;
+    limits.picks = picks;
+    limits.duration_s = duration_s;
+    return cell.run(limits);
+  }
   /// The arm is at rest and the gripper vented (true pressure, from the sim).
   void expect_safe() {
     // The stop decelerates: give it a moment to come to rest.
@@ -84,30 +107,18 @@ struct Rig {
   }
 };
 
-PickingCellOptions injecting_at(CellState at, std::function<void()> inject, std::atomic<bool>& done) {
-  PickingCellOptions o;
-  o.on_transition = [at, inject = std::move(inject), &done](const CellTransition& t) {
-    if (t.to == at && !done.exchange(true)) std::thread(inject).detach();
-  };
-  return o;
-}
-
 TEST(PickingFaults, ProtectiveStopDuringGraspRecoversOnceCleared) {
   Rig rig;
-  std::atomic<bool> injected{false};
   auto* controller = &rig.controller();
-  PickingCellOptions o = injecting_at(CellState::grasp, [controller] {
+  PickingCellOptions o = rig.inject_at(CellState::grasp, [controller] {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     controller->trigger_protective_stop();
     std::this_thread::sleep_for(std::chrono::milliseconds(1500));
     controller->clear_protective_stop();
-  }, injected);
+  });
   o.recover_timeout_s = 10;
   PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
-  RunLimits limits;
-  limits.picks = 3;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, 3);
   const auto recover = reasons_into(cell.state_machine(), CellState::recover);
   EXPECT_TRUE(any_contains(recover, "protective stop")) << joined(recover);
   EXPECT_FALSE(s.fault) << s.stop_reason;
@@ -118,17 +129,14 @@ TEST(PickingFaults, ProtectiveStopDuringGraspRecoversOnceCleared) {
 
 TEST(PickingFaults, ProtectiveStopNotClearedEndsInFault) {
   Rig rig;
-  std::atomic<bool> injected{false};
   auto* controller = &rig.controller();
-  PickingCellOptions o = injecting_at(CellState::grasp, [controller] {
+  PickingCellOptions o = rig.inject_at(CellState::grasp, [controller] {
     std::this_thread::sleep_for(std::chrono::milliseconds(300));
     controller->trigger_protective_stop();
-  }, injected);
+  });
   o.recover_timeout_s = 1.0;
   PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
-  RunLimits limits;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, std::nullopt);
   EXPECT_TRUE(s.fault);
   EXPECT_NE(s.stop_reason.find("protective stop was not cleared within 1 s"), std::string::npos) << s.stop_reason;
   EXPECT_EQ(cell.state_machine().state(), CellState::stopped);
@@ -139,17 +147,13 @@ TEST(PickingFaults, ProtectiveStopNotClearedEndsInFault) {
 
 TEST(PickingFaults, DroppedLinkReconnectsAndCarriesOn) {
   Rig rig;
-  std::atomic<bool> injected{false};
   auto* controller = &rig.controller();
-  PickingCellOptions o = injecting_at(CellState::place, [controller] {
+  PickingCellOptions o = rig.inject_at(CellState::place, [controller] {
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
     controller->drop_connections();
-  }, injected);
+  });
   PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
-  RunLimits limits;
-  limits.picks = 3;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, 3);
   const auto recover = reasons_into(cell.state_machine(), CellState::recover);
   EXPECT_TRUE(any_contains(recover, "arm link")) << joined(recover);
   EXPECT_FALSE(s.fault) << s.stop_reason;
@@ -161,19 +165,15 @@ TEST(PickingFaults, DroppedLinkReconnectsAndCarriesOn) {
 TEST(PickingFaults, CameraSilenceRecoversWhenFramesReturn) {
   Rig rig;
   FlakyCamera camera(rig.hw->camera());
-  std::atomic<bool> injected{false};
-  PickingCellOptions o = injecting_at(CellState::place, [&camera] {
+  PickingCellOptions o = rig.inject_at(CellState::place, [&camera] {
     camera.silent = true;
     std::this_thread::sleep_for(std::chrono::milliseconds(4000));
     camera.silent = false;
-  }, injected);
+  });
   CellConfig config = rig.config;
   config.picking.frame_timeout_s = 0.3;
   PickingCell cell(config, rig.hw->arm(), rig.hw->valve(), camera, rig.hw->pose_history(), o);
-  RunLimits limits;
-  limits.picks = 2;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, 2);
   const auto recover = reasons_into(cell.state_machine(), CellState::recover);
   EXPECT_TRUE(any_contains(recover, "camera: no frame within 0.3 s")) << joined(recover);
   EXPECT_FALSE(s.fault) << s.stop_reason;
@@ -189,9 +189,7 @@ TEST(PickingFaults, BrokenCameraEndsInFaultAfterTheRecoveries) {
   CellConfig config = rig.config;
   config.picking.max_recoveries = 2;
   PickingCell cell(config, rig.hw->arm(), rig.hw->valve(), camera, rig.hw->pose_history());
-  RunLimits limits;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, std::nullopt);
   EXPECT_TRUE(s.fault);
   EXPECT_NE(s.stop_reason.find("USB disconnected"), std::string::npos) << s.stop_reason;
   EXPECT_NE(s.stop_reason.find("after 2 recoveries in a row"), std::string::npos) << s.stop_reason;
@@ -204,9 +202,7 @@ TEST(PickingFaults, ValveErrorStopsTheCell) {
   FailingValve valve(rig.hw->valve());
   valve.fail_inflate = true;
   PickingCell cell(rig.config, rig.hw->arm(), valve, rig.hw->camera(), rig.hw->pose_history());
-  RunLimits limits;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, std::nullopt);
   EXPECT_TRUE(s.fault);
   EXPECT_NE(s.stop_reason.find("valve: failing test valve: solenoid driver reports open load"), std::string::npos)
       << s.stop_reason;
@@ -218,17 +214,14 @@ TEST(PickingFaults, ValveErrorStopsTheCell) {
 
 TEST(PickingFaults, OperatorStopMidGraspLeavesTheCellSafe) {
   Rig rig;
-  std::atomic<bool> injected{false};
   PickingCell* cell_ptr = nullptr;
-  PickingCellOptions o = injecting_at(CellState::grasp, [&cell_ptr] {
+  PickingCellOptions o = rig.inject_at(CellState::grasp, [&cell_ptr] {
     std::this_thread::sleep_for(std::chrono::milliseconds(600));
     cell_ptr->request_stop();
-  }, injected);
+  });
   PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), rig.hw->camera(), rig.hw->pose_history(), o);
   cell_ptr = &cell;
-  RunLimits limits;
-  limits.duration_s = 60;
-  const RunSummary s = cell.run(limits);
+  const RunSummary s = rig.run(cell, std::nullopt);
   EXPECT_FALSE(s.fault);
   EXPECT_EQ(s.stop_reason, "operator stop");
   EXPECT_EQ(cell.state_machine().state(), CellState::stopped);

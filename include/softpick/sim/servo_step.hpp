@@ -48,6 +48,11 @@ class LinearServo {
   double max_joint_speed_rad_s_;
   double max_accel_m_s2_;
   MotionSample state_;
+  // Target velocity estimate (from the target's changes), for the smoothing.
+  bool have_target_ = false;
+  Eigen::Vector3d last_target_m_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d target_velocity_m_s_ = Eigen::Vector3d::Zero();
+  double target_elapsed_s_ = 0;
 };
 
 }  // namespace softpick::sim
