@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <cmath>
 
 #include "softpick/calib/calibration_files.hpp"
 #include "softpick/core/errors.hpp"
@@ -36,6 +37,20 @@ bool FramePipeline::in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isomet
   const Eigen::Vector2d px = localizer_.camera().project(p_camera);
   return px.x() >= margin_px && px.y() >= margin_px && px.x() < width_px_ - margin_px &&
          px.y() < height_px_ - margin_px;
+}
+
+Eigen::Vector2d FramePipeline::centre_pixel(const Eigen::Vector2d& silhouette_px, const Eigen::Vector3d& centre_camera_m,
+                                            double radius_m) const {
+  const double D = centre_camera_m.norm();
+  const double radial = centre_camera_m.head<2>().norm();
+  if (!(D > radius_m) || radial < 1e-9 || centre_camera_m.z() <= 0) return silhouette_px;
+  const double theta = std::atan2(radial, centre_camera_m.z());
+  const double alpha = std::asin(radius_m / D);
+  if (theta + alpha >= 1.5) return silhouette_px;  // grazing: leave it
+  const double shift = 0.5 * (std::tan(theta + alpha) + std::tan(theta - alpha)) - std::tan(theta);
+  const Eigen::Vector2d n = localizer_.camera().undistort_to_normalized(silhouette_px) -
+                            shift * centre_camera_m.head<2>() / radial;
+  return localizer_.camera().project(Eigen::Vector3d(n.x(), n.y(), 1.0));
 }
 
 bool FramePipeline::touches_border(const DetectedFruit& d) const {
@@ -80,12 +95,20 @@ FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, con
       const FixedHeightModel& model = localizer_.model();
       if (model.mode == FixedHeightModel::Mode::plane && model.height_from_diameter) {
         // Two refinements: height from size, size from the new depth (converges fast:
-        // the depth changes by a few percent).
+        // the depth changes by a few percent). The silhouette of a round fruit off
+        // the optical axis is centred outward of its centre's image (the cone of
+        // rays tangent to a sphere of radius r at distance D, half-angle
+        // asin(r/D), meets the image plane in an ellipse centred at
+        // (tan(θ+α) + tan(θ−α))/2 instead of tan θ): that shift is removed too.
+        Eigen::Vector2d pixel = o.pixel;
         for (int k = 0; k < 2; ++k) {
           const double z_m = model.belt_height_m + model.height_ratio * o.diameter_mm * 1e-3;
-          o.position_m = localizer_.locate_at_height(o.pixel, T_base_flange, z_m);
+          o.position_m = localizer_.locate_at_height(pixel, T_base_flange, z_m);
           o.diameter_mm = d.diameter_px * (T_camera_base * o.position_m).z() / fx * 1e3;
+          pixel = centre_pixel(o.pixel, T_camera_base * o.position_m, 0.5e-3 * o.diameter_mm);
         }
+        o.position_m = localizer_.locate_at_height(
+            pixel, T_base_flange, model.belt_height_m + model.height_ratio * o.diameter_mm * 1e-3);
       }
       o.score = d.score;
       r.observations[i] = o;

@@ -209,6 +209,17 @@ void FruitTracker::update_belt_estimate() {
   if (weight <= 0) return;
   belt_velocity_ = sum / weight;
   belt_sigma_m_s_ = std::sqrt(1 / weight);
+  // A fruit rides the belt: a track whose own velocity is still uncertain (seen
+  // for a few frames only, e.g. just before the arm left to pick another) takes
+  // the belt's, once the belt is known well — its position stays its own.
+  if (belt_sigma_m_s_ > 0.5 * config_.max_velocity_sigma_m_s) return;
+  for (auto& track : tracks_) {
+    if (track.velocity_sigma_m_s() <= config_.max_velocity_sigma_m_s) continue;
+    track.state.tail<2>() = *belt_velocity_;
+    track.covariance.block<2, 2>(0, 2).setZero();
+    track.covariance.block<2, 2>(2, 0).setZero();
+    track.covariance.block<2, 2>(2, 2) = Eigen::Matrix2d::Identity() * belt_sigma_m_s_ * belt_sigma_m_s_;
+  }
 }
 
 double FruitTrack::velocity_sigma_m_s() const {

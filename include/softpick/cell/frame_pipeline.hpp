@@ -42,6 +42,10 @@ class FramePipeline {
   /// Whether a base-frame point projects inside the frame taken from T_base_flange.
   bool in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange, double margin_px = 10) const;
 
+  /// The pixel of a round fruit's centre, from its silhouette's centroid and its
+  /// centre (camera frame) and radius: removes the perspective shift off-axis.
+  Eigen::Vector2d centre_pixel(const Eigen::Vector2d& silhouette_px, const Eigen::Vector3d& centre_camera_m,
+                               double radius_m) const;
   /// A detection cut by the image border (its centroid is not the fruit's).
   bool touches_border(const DetectedFruit& d) const;
 
