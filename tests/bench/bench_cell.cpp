@@ -30,6 +30,7 @@ void BM_FrameToCommand(benchmark::State& state) {
   config.sim.scene_file = std::filesystem::path(SOFTPICK_SOURCE_DIR) / "config" / "scenes" / "static_table.yaml";
   config.sim.seed = 5;
   config.picking.tracking.min_hits = 1;  // every iteration starts a fresh tracker
+  config.picking.tracking.max_velocity_sigma_m_s = 10.0;  // ... so a one-frame track must be pickable
   auto hw = CellHardware::create(config);
   hw->arm().connect();
   hw->arm().activate();
