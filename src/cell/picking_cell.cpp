@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <ctime>
 #include <fstream>
 #include <map>
 #include <thread>
@@ -15,6 +14,7 @@
 #include "softpick/camera/session_recorder.hpp"
 #include "softpick/cell/frame_report.hpp"
 #include "softpick/core/errors.hpp"
+#include "softpick/core/statistics.hpp"
 
 namespace softpick {
 namespace {
@@ -22,30 +22,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double seconds_between(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
-
-std::string iso_utc_now() {
-  const auto now = std::chrono::system_clock::now();
-  const std::time_t t = std::chrono::system_clock::to_time_t(now);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
-double median_of(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-double percentile_of(std::vector<double> v, double q) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const auto rank = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size())));
-  return v[std::clamp<std::size_t>(rank, 1, v.size()) - 1];
-}
 
 /// Why the current step cannot go on, and whether the cell may recover from it.
 struct Fault {
@@ -272,7 +248,6 @@ struct PickingCell::Impl {
       if (pick_log) {
         PickRecord rec;
         rec.robot_time_s = r.robot_time_s;
-        rec.wall_time = iso_utc_now();
         rec.fruit_id = plan.track_id;
         rec.estimate_m = track ? track->position_at(r.robot_time_s) : plan.fruit_at_plan_m;
         rec.outcome = "verified_missed";
@@ -431,7 +406,6 @@ struct PickingCell::Impl {
     state_entered = Clock::now();
     PickRecord rec;
     rec.robot_time_s = robot_now();
-    rec.wall_time = iso_utc_now();
     rec.fruit_id = plan.track_id;
     const FruitTrack* track = pipeline->tracker().find(plan.track_id);
     if (track) rec.pixel = track->last_pixel;
@@ -454,10 +428,10 @@ struct PickingCell::Impl {
     summary.picks_per_min = summary.duration_s > 0 ? summary.picks_succeeded * 60.0 / summary.duration_s : 0.0;
     std::vector<double> cycles;
     for (std::size_t i = 1; i < cycle_starts_s.size(); ++i) cycles.push_back(cycle_starts_s[i] - cycle_starts_s[i - 1]);
-    summary.cycle_s_median = median_of(cycles);
-    summary.ideal_cycle_s_median = median_of(ideal_cycles_s);
-    summary.frame_to_command_ms_p50 = percentile_of(frame_to_command_ms, 0.5);
-    summary.frame_to_command_ms_p99 = percentile_of(frame_to_command_ms, 0.99);
+    summary.cycle_s_median = median(cycles);
+    summary.ideal_cycle_s_median = median(ideal_cycles_s);
+    summary.frame_to_command_ms_p50 = percentile_nearest_rank(frame_to_command_ms, 0.5);
+    summary.frame_to_command_ms_p99 = percentile_nearest_rank(frame_to_command_ms, 0.99);
   }
 
   // ---- RECOVER ---------------------------------------------------------------------

@@ -8,6 +8,7 @@
 #include <numeric>
 
 #include "softpick/core/atomic_file.hpp"
+#include "softpick/core/statistics.hpp"
 #include "softpick/core/json_writer.hpp"
 
 namespace softpick::sim {
@@ -60,19 +61,10 @@ Fate fate_of_release(const ReleaseEvent& release, const BinRegion& bin) {
 }
 
 double percentile_nearest_rank(std::vector<double> values, double q) {
-  if (values.empty()) return kNaN;
-  std::sort(values.begin(), values.end());
-  const double rank = std::ceil(std::clamp(q, 0.0, 1.0) * static_cast<double>(values.size()));
-  const auto index = static_cast<std::size_t>(std::max(1.0, rank)) - 1;
-  return values[index];
+  return softpick::percentile_nearest_rank(std::move(values), q);
 }
 
-double median(std::vector<double> values) {
-  if (values.empty()) return kNaN;
-  std::sort(values.begin(), values.end());
-  const std::size_t n = values.size();
-  return n % 2 == 1 ? values[n / 2] : (values[n / 2 - 1] + values[n / 2]) / 2;
-}
+double median(std::vector<double> values) { return softpick::median(std::move(values)); }
 
 void Score::record(FateRecord r) { records_.push_back(std::move(r)); }
 

@@ -14,15 +14,11 @@
 #include "softpick/cell/frame_pipeline.hpp"
 #include "softpick/cell/hardware.hpp"
 #include "softpick/core/errors.hpp"
+#include "softpick/core/statistics.hpp"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double percentile(std::vector<double> v, double q) {
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<std::size_t>(q * static_cast<double>(v.size())))];
-}
 
 void BM_FrameToCommand(benchmark::State& state) {
   using namespace softpick;
@@ -73,8 +69,8 @@ void BM_FrameToCommand(benchmark::State& state) {
     state.ResumeTiming();
   }
   if (!latency_ms.empty()) {
-    state.counters["latency_p50_ms"] = percentile(latency_ms, 0.50);
-    state.counters["latency_p99_ms"] = percentile(latency_ms, 0.99);
+    state.counters["latency_p50_ms"] = softpick::percentile_nearest_rank(latency_ms, 0.50);
+    state.counters["latency_p99_ms"] = softpick::percentile_nearest_rank(latency_ms, 0.99);
   }
   hw->arm().deactivate();
 }

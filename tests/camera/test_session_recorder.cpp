@@ -276,7 +276,7 @@ TEST(RecordedCamera, VideoFileFramesWithTheirPositionAsTime) {
   testing::TempDir dir;
   const auto video = dir / "clip.avi";
   const std::string why = testing::write_test_video(video, 12, 25.0);
-  if (!why.empty()) GTEST_SKIP() << "cannot make a test video: " << why;
+  ASSERT_TRUE(why.empty()) << "cannot make a test video: " << why;
   RecordedCamera cam(video);
   EXPECT_EQ(cam.kind(), "video");
   EXPECT_EQ(cam.frame_count(), 12u);

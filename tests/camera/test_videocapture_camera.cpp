@@ -34,16 +34,17 @@ VideoCaptureOptions file_options(const std::filesystem::path& video) {
   return o;
 }
 
-#define SKIP_WITHOUT_VIDEO(path, frames, fps)                                            \
+// Debian's OpenCV writes MJPG AVI through FFmpeg: failing to is a broken install, not a skip.
+#define MAKE_TEST_VIDEO(path, frames, fps)                                               \
   do {                                                                                    \
     const std::string why = testing::write_test_video(path, frames, fps);                 \
-    if (!why.empty()) GTEST_SKIP() << "cannot make a test video: " << why;                \
+    ASSERT_TRUE(why.empty()) << "cannot make a test video: " << why;                      \
   } while (0)
 
 TEST(VideoCaptureCamera, FramesFromAVideoFileCarryIncreasingRobotTimes) {
   testing::TempDir dir;
   const auto video = dir / "cam.avi";
-  SKIP_WITHOUT_VIDEO(video, 15, 50.0);
+  MAKE_TEST_VIDEO(video, 15, 50.0);
   const double before_s = steady_s(Clock::now()) + kOffsetS;
   VideoCaptureCamera cam(file_options(video), fake_clock());
   EXPECT_EQ(cam.width_px(), testing::kVideoWidthPx);
@@ -90,7 +91,7 @@ TEST(VideoCaptureCamera, FramesFromAVideoFileCarryIncreasingRobotTimes) {
 TEST(VideoCaptureCamera, CaptureLatencyIsSubtractedBeforeTheClockMapping) {
   testing::TempDir dir;
   const auto video = dir / "cam.avi";
-  SKIP_WITHOUT_VIDEO(video, 5, 25.0);
+  MAKE_TEST_VIDEO(video, 5, 25.0);
   auto o = file_options(video);
   o.capture_latency_s = 2.0;
   VideoCaptureCamera cam(o, fake_clock());
@@ -103,7 +104,7 @@ TEST(VideoCaptureCamera, CaptureLatencyIsSubtractedBeforeTheClockMapping) {
 TEST(VideoCaptureCamera, FramesWithoutRobotTimeAreDroppedAndCounted) {
   testing::TempDir dir;
   const auto video = dir / "cam.avi";
-  SKIP_WITHOUT_VIDEO(video, 10, 50.0);
+  MAKE_TEST_VIDEO(video, 10, 50.0);
   std::atomic<int> calls{0};
   RobotClock clock = [&](Clock::time_point t) -> std::optional<double> {
     if (calls++ < 3) return std::nullopt;  // arm state not there yet
@@ -124,7 +125,7 @@ TEST(VideoCaptureCamera, FramesWithoutRobotTimeAreDroppedAndCounted) {
 TEST(VideoCaptureCamera, WrongConfiguredSizeNamesBothSizes) {
   testing::TempDir dir;
   const auto video = dir / "cam.avi";
-  SKIP_WITHOUT_VIDEO(video, 3, 25.0);
+  MAKE_TEST_VIDEO(video, 3, 25.0);
   auto o = file_options(video);
   o.width_px = 640;
   o.height_px = 480;

@@ -195,9 +195,10 @@ TEST(DryRun, ReadsAVideoWrittenByOpenCv) {
     try {
       writer.open(video.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10, good.size());
     } catch (const cv::Exception& e) {
-      GTEST_SKIP() << "cv::VideoWriter threw: " << e.what();
+      FAIL() << "cv::VideoWriter threw: " << e.what();
     }
-    if (!writer.isOpened()) GTEST_SKIP() << "this OpenCV build cannot write MJPG AVI files";
+    // Debian's OpenCV writes MJPG AVI through FFmpeg; a build that cannot is a broken install.
+    ASSERT_TRUE(writer.isOpened()) << "this OpenCV build cannot write MJPG AVI files";
     for (int i = 0; i < 5; ++i) writer.write(good);
   }
   DryRunOptions o;

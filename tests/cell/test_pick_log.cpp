@@ -278,7 +278,7 @@ TEST(PickLog, UnopenablePathThrowsNamingIt) {
 
 TEST(PickLog, FailedWriteThrowsNamingThePath) {
   // /dev/full opens but refuses every write (ENOSPC).
-  if (!std::filesystem::exists("/dev/full")) GTEST_SKIP() << "no /dev/full";
+  ASSERT_TRUE(std::filesystem::exists("/dev/full")) << "Linux provides /dev/full; this test needs it";
   PickLog log("/dev/full");
   try {
     log.append(sample_record(1, "grasped"));

@@ -38,8 +38,9 @@ TEST(CliDryRun, ReplaysARecordedRunToTheSamePlans) {
                                 (tmp / "logs").string()},
                                240);
   ASSERT_EQ(rec.exit_code, 0) << rec.out << rec.err;
-  if (rec.err.find("(0 dropped") == std::string::npos)
-    GTEST_SKIP() << "the recorder dropped frames on this loaded machine: nothing to compare\n" << rec.err;
+  // A dropped frame would leave the replay's tracker short of one the live run
+  // saw: the recorder must keep up (it writes ~8 ms PNGs against 33 ms frames).
+  ASSERT_NE(rec.err.find("(0 dropped"), std::string::npos) << "the recorder dropped frames\n" << rec.err;
   const auto out = tmp / "out";
   const auto r = run_command({softpick_cli(), "dry-run", session.string(), "--out", out.string()}, 240);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;

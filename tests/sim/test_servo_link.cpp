@@ -110,10 +110,12 @@ TEST_P(ServoLinkTest, FollowsATargetMovingAtBeltSpeed) {
   }
   EXPECT_GT(checked, 20);
   // A sample right after a late PC update (a loaded machine) may still be closing
-  // a jump of several mm at 2 mm per cycle; the settled servo sits on its target.
+  // a jump of several mm, now under the servo's acceleration bound (no jerk that
+  // would shake a held fruit loose), so the tail is longer at 0.3 m/s (p90
+  // measured 1.03–1.08 mm); the settled servo sits on its target.
   std::sort(errors_m.begin(), errors_m.end());
   EXPECT_LT(errors_m[errors_m.size() / 2], 1e-3);
-  EXPECT_LT(errors_m[errors_m.size() * 9 / 10], 1e-3);
+  EXPECT_LT(errors_m[errors_m.size() * 9 / 10], 2e-3);
   EXPECT_LT(worst_lag_m, belt_m_s * 0.15 + 1e-3);
   // It moved with the belt: the true flange is about where the belt is.
   const auto end = sim.snapshot();

@@ -16,7 +16,7 @@ namespace softpick {
 
 struct PickRecord {
   double robot_time_s = 0;             ///< when the attempt ended
-  std::string wall_time;               ///< ISO 8601 UTC
+  std::string wall_time;               ///< ISO 8601 UTC; empty: append() stamps the current time
   int fruit_id = 0;                    ///< track id
   Eigen::Vector2d pixel{0, 0};         ///< last detection's centroid
   Eigen::Vector3d estimate_m{0, 0, 0}; ///< base-frame estimate at plan time
