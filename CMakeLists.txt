@@ -57,7 +57,7 @@ softpick_part(config DEPS softpick::vision)
 # Where `softpick` looks for config/sim.yaml when run outside the source tree.
 target_compile_definitions(softpick_config PRIVATE SOFTPICK_SOURCE_DIR_FOR_DEFAULTS="${CMAKE_CURRENT_SOURCE_DIR}")
 softpick_part(calib DEPS softpick::vision)
-softpick_part(camera DEPS softpick::config)
+softpick_part(camera DEPS softpick::config PNG::PNG)
 softpick_part(arm DEPS softpick::config PkgConfig::MODBUS)
 softpick_part(gripper DEPS softpick::config PkgConfig::GPIOD)
 softpick_part(monitor DEPS softpick::calib)

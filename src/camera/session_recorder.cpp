@@ -48,6 +48,7 @@ struct Item {
 struct SessionRecorder::Impl {
   fs::path folder;
   std::size_t capacity = 0;
+  PngEncoding png = PngEncoding::Stored;
   std::ofstream csv;
 
   mutable std::mutex mu;
@@ -65,11 +66,9 @@ struct SessionRecorder::Impl {
   std::string write(const Item& item, std::size_t number) {
     const std::string name = fmt::format("frame_{:06d}.png", number);
     try {
-      // Level 1: lossless all the same, and fast enough to keep up with the camera.
-      if (!cv::imwrite((folder / name).string(), item.frame.bgr, {cv::IMWRITE_PNG_COMPRESSION, 1}))
-        return fmt::format("cannot write '{}'", (folder / name).string());
-    } catch (const cv::Exception& e) {
-      return fmt::format("cannot write '{}': {}", (folder / name).string(), e.what());
+      write_png(folder / name, item.frame.bgr, png);
+    } catch (const std::exception& e) {
+      return e.what();
     }
     std::string line = fmt::format("{},{:.17g},", item.frame.index, item.frame.robot_time_s);
     if (item.pose) {
@@ -121,6 +120,7 @@ SessionRecorder::SessionRecorder(const fs::path& folder, SessionRecorderOptions 
   Impl& m = *impl_;
   m.folder = folder;
   m.capacity = options.queue_frames;
+  m.png = options.png;
   if (m.capacity == 0) throw InputError("session recorder: queue_frames must be at least 1");
   std::error_code ec;
   if (fs::exists(folder, ec)) {

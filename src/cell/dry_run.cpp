@@ -220,7 +220,6 @@ DryRunSummary DryRun::run(const std::function<void(const DryRunProgress&)>& on_f
     s.notes.push_back("the session has no plan_context.csv: plans start at the frame's time and capture pose");
   std::set<int> track_ids;
   std::size_t frames_without_pose = 0;
-  const std::vector<int> annotate_params{cv::IMWRITE_PNG_COMPRESSION, 1};  // lossless either way; 1 is fastest
   cv::Mat canvas;
   const auto start = Clock::now();
 
@@ -298,13 +297,11 @@ DryRunSummary DryRun::run(const std::function<void(const DryRunProgress&)>& on_f
       s.timing.annotate_s += seconds_since(t);
       t = Clock::now();
       const fs::path png = out_dir / "annotated" / fmt::format("frame_{:06d}.png", frame->index);
-      bool written = false;
       try {
-        written = cv::imwrite(png.string(), canvas, annotate_params);
-      } catch (const cv::Exception& e) {
-        spdlog::debug("dry-run: writing {}: {}", png.string(), e.what());
+        write_png(png, canvas, m.options.annotated_png);
+      } catch (const Error& e) {
+        throw Error(fmt::format("dry-run: {}", e.what()));
       }
-      if (!written) throw Error(fmt::format("dry-run: cannot write '{}'", png.string()));
       s.timing.write_s += seconds_since(t);
     }
     if (on_frame) on_frame({s.frames_processed + m.camera.bad_frames().size(), m.camera.frame_count(), seconds_since(start)});

@@ -246,6 +246,8 @@ std::vector<const FruitTrack*> FruitTracker::pickable(double t_s) const {
   std::vector<const FruitTrack*> out;
   for (const auto& track : tracks_) {
     if (track.hits < config_.min_hits || track.attempts >= max_attempts_) continue;
+    // After an attempt, only a fruit still there (seen again since) is retried.
+    if (track.attempts > 0 && track.hits - track.hits_at_last_attempt < config_.min_hits) continue;
     if (track.velocity_sigma_m_s() > config_.max_velocity_sigma_m_s) continue;
     const double x = track.position_at(t_s).x();
     if (x >= window_min_x_m_ && x <= window_max_x_m_) out.push_back(&track);
@@ -257,6 +259,7 @@ void FruitTracker::mark_attempted(int id) {
   for (auto& track : tracks_)
     if (track.id == id) {
       ++track.attempts;
+      track.hits_at_last_attempt = track.hits;
       return;
     }
   throw InputError(fmt::format("no fruit track with id {} to mark as attempted", id));

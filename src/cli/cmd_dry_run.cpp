@@ -23,6 +23,7 @@ struct DryRunCliOptions {
   std::string out;
   std::string pose;
   bool no_annotate = false;
+  std::string annotated_png = "compact";
   bool quiet = false;
 };
 
@@ -79,6 +80,7 @@ int dry_run_main(const DryRunCliOptions& o) {
   options.source = source;
   options.out_dir = o.out.empty() ? default_out_dir(source) : std::filesystem::path(o.out);
   options.annotate = !o.no_annotate;
+  options.annotated_png = parse_png_encoding(o.annotated_png, "--annotated-png");
   if (!o.pose.empty()) options.pose = parse_ur_pose(o.pose);
   DryRun dry_run(std::move(resolved.config), options);
   ProgressBar bar(!o.quiet && isatty(STDERR_FILENO) == 1);
@@ -105,6 +107,10 @@ CommandRunner register_dry_run(CLI::App& app) {
   cmd->add_option("--pose", o->pose, "Flange pose x,y,z,rx,ry,rz [m, rad] for frames without one "
                                      "(default the config's look_pose)");
   cmd->add_flag("--no-annotate", o->no_annotate, "Do not write annotated frames");
+  cmd->add_option("--annotated-png", o->annotated_png,
+                  "How annotated frames are written: compact (default, about half the size of stored) or "
+                  "stored (raw pixels, fastest to write)")
+      ->check(CLI::IsMember({"stored", "compact"}));
   cmd->add_flag("--quiet", o->quiet, "No progress bar or summary (warnings only)");
   return [o] { return dry_run_main(*o); };
 }

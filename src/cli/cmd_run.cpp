@@ -32,6 +32,7 @@ struct RunOptions {
   std::string report;
   std::string score_out;
   std::string record;
+  std::string record_png = "stored";
   std::string log_dir = "logs";
   std::string scene;
   std::optional<std::uint32_t> seed;
@@ -170,6 +171,7 @@ int run_loop(const RunOptions& o) {
     SessionRecorderOptions ro;
     ro.config_file = config.file;
     ro.copy_files = {config.camera.intrinsics_file, config.camera.hand_eye_file};
+    ro.png = parse_png_encoding(o.record_png, "--record-png");
     recorder = std::make_unique<SessionRecorder>(o.record, ro);
   }
   StatusLine status;
@@ -238,6 +240,10 @@ CommandRunner register_run(CLI::App& app) {
   cmd->add_option("--report", o->report, "Write the run report (JSON) here");
   cmd->add_option("--score-out", o->score_out, "Simulated cell only: write its ground-truth score (every fruit's fate) here");
   cmd->add_option("--record", o->record, "Record the session (frames + poses) into this new folder");
+  cmd->add_option("--record-png", o->record_png,
+                  "How recorded frames are written: stored (raw pixels, 0.9 MB per 640x480 frame, fastest to "
+                  "replay; default) or compact (about half the size, ~5 ms per frame to decode)")
+      ->check(CLI::IsMember({"stored", "compact"}));
   cmd->add_option("--log-dir", o->log_dir, "Folder for softpick.log (rotating) and the pick log (default logs)");
   cmd->add_option("--scene", o->scene, "Simulated cell only: run this scene instead of the config's");
   cmd->add_option("--seed", o->seed, "Simulated cell only: seed of the world");

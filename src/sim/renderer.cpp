@@ -8,6 +8,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <random>
+#include <type_traits>
 
 #include "softpick/core/errors.hpp"
 
@@ -17,6 +18,9 @@ namespace {
 constexpr int kTextureCols = 4096;  // power of two: wrapping along the belt is a mask
 constexpr double kRailWidthM = 0.04;
 const Eigen::Vector3d kLightDir = Eigen::Vector3d(-0.35, 0.30, 1.0).normalized();  // towards the light
+
+/// Bytes of the sensor-noise table (per sign): 128 KiB, against 0.9 MB per frame.
+constexpr std::size_t kNoiseTableBytes = std::size_t{1} << 17;
 
 inline std::uint8_t sat(double v) { return static_cast<std::uint8_t>(std::clamp(v + 0.5, 0.0, 255.0)); }
 
@@ -168,16 +172,18 @@ Renderer::Renderer(const Scene& scene, std::uint32_t seed)
       max_normalized_radius_ = std::max(max_normalized_radius_, n.norm());
     }
   belt_texture_ = make_belt_texture(scene_, seed_, texel_m_);
-  const std::size_t n = static_cast<std::size_t>(width_) * height_ * 3;
   if (scene_.camera.noise_sigma > 0) {
     std::mt19937 rng(seed_ ^ 0x0415e5u);
     std::normal_distribution<double> noise(0.0, scene_.camera.noise_sigma);
     // Stored as its positive and negative parts, so a frame adds one and
     // subtracts the other with saturating (SIMD) byte arithmetic: the same as
-    // clamping pixel + noise, since one of the two is always zero.
-    noise_pos_.resize(2 * n);
-    noise_neg_.resize(2 * n);
-    for (std::size_t i = 0; i < 2 * n; ++i) {
+    // clamping pixel + noise, since one of the two is always zero. The table is
+    // small enough to stay in cache (a frame is 0.9 MB of noise otherwise); each
+    // image row reads it from its own random offset.
+    const std::size_t n = kNoiseTableBytes + static_cast<std::size_t>(width_) * 3;
+    noise_pos_.resize(n);
+    noise_neg_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
       const long x = std::clamp(std::lround(noise(rng)), -127L, 127L);
       noise_pos_[i] = static_cast<std::uint8_t>(std::max(0L, x));
       noise_neg_[i] = static_cast<std::uint8_t>(std::max(0L, -x));
@@ -426,7 +432,7 @@ std::optional<Eigen::Vector2d> Renderer::project_from_camera(const Eigen::Vector
 }
 
 void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, const Fruit& f,
-                            const Eigen::Vector3d& centre, RenderTruth* truth) const {
+                            const Eigen::Vector3d& centre, RenderTruth* truth) {
   const Eigen::Matrix3d Rf = f.rotation();
   const Eigen::Vector3d& ax = f.semi_axes_m;
   const Eigen::Isometry3d T_camera_base = T_base_camera.inverse();
@@ -458,12 +464,37 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
           const int u0 = std::max(0, static_cast<int>(std::ceil(mid - half)));
           const int u1 = std::min(width_ - 1, static_cast<int>(std::floor(mid + half)));
           auto* out = img.ptr<cv::Vec3b>(v);
-          for (int u = u0; u <= u1; ++u) {
-            const double du = u - pc->x();
-            const double rho2 = Q(0, 0) * du * du + 2 * Q(0, 1) * du * dv + Q(1, 1) * dv * dv;
-            if (rho2 >= 1.0) continue;
-            const int k = static_cast<int>(256.0 * (1.0 - 0.45 * (1.0 - rho2) * (1.0 - rho2)));
-            for (int ch = 0; ch < 3; ++ch) out[u][ch] = static_cast<std::uint8_t>((out[u][ch] * k) >> 8);
+          // ρ² along the row is a quadratic in du: ρ² = a du² + b du + c.
+          const float a = static_cast<float>(Q(0, 0)), b = static_cast<float>(2 * Q(0, 1) * dv),
+                      c = static_cast<float>(Q(1, 1) * dv * dv);
+          const float du0 = static_cast<float>(u0 - pc->x());
+          const int n = u1 - u0 + 1;
+          shadow_row_.resize(static_cast<std::size_t>(width_) + 4);
+          std::int32_t* __restrict kk = shadow_row_.data();
+          int i = 0;
+#if CV_SIMD128
+          {
+            const cv::v_float32x4 va = cv::v_setall_f32(a), vb = cv::v_setall_f32(b), vc = cv::v_setall_f32(c);
+            const cv::v_float32x4 zero = cv::v_setall_f32(0.0f), one = cv::v_setall_f32(1.0f);
+            const cv::v_float32x4 k256 = cv::v_setall_f32(256.0f), kdark = cv::v_setall_f32(0.45f * 256.0f);
+            const cv::v_float32x4 ramp(0.0f, 1.0f, 2.0f, 3.0f);
+            for (; i + 4 <= n; i += 4) {
+              const cv::v_float32x4 du = cv::v_setall_f32(du0 + static_cast<float>(i)) + ramp;
+              const cv::v_float32x4 w = cv::v_max(zero, one - ((va * du + vb) * du + vc));
+              cv::v_store(kk + i, cv::v_trunc(k256 - kdark * w * w));
+            }
+          }
+#endif
+          for (; i < n; ++i) {
+            const float du = du0 + static_cast<float>(i);
+            const float w = std::max(0.0f, 1.0f - ((a * du + b) * du + c));
+            kk[i] = static_cast<std::int32_t>(256.0f - 0.45f * 256.0f * w * w);
+          }
+          for (i = 0; i < n; ++i) {
+            const int k = kk[i];
+            if (k >= 256) continue;
+            auto& px = out[u0 + i];
+            for (int ch = 0; ch < 3; ++ch) px[ch] = static_cast<std::uint8_t>((px[ch] * k) >> 8);
           }
         }
       }
@@ -492,76 +523,118 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
   const Eigen::Matrix3d N = Rf * Sinv;
   const Eigen::Vector3d view = (T_base_camera.translation() - centre).normalized();
   const Eigen::Vector3d half = (kLightDir + view).normalized();
-  // Rows of M, N and the light/half vectors as scalars: the inner loop is hot.
-  const double m00 = M(0, 0), m01 = M(0, 1), m02 = M(0, 2), m10 = M(1, 0), m11 = M(1, 1), m12 = M(1, 2),
-               m20 = M(2, 0), m21 = M(2, 1), m22 = M(2, 2);
-  const double q0 = q.x(), q1 = q.y(), q2 = q.z();
+  // Rows of M, N and the light/half vectors as single-precision scalars: the inner
+  // loop is hot, and float resolves the unit sphere to 1e-7, far below a pixel.
+  const float m00 = static_cast<float>(M(0, 0)), m01 = static_cast<float>(M(0, 1)), m02 = static_cast<float>(M(0, 2)),
+              m10 = static_cast<float>(M(1, 0)), m11 = static_cast<float>(M(1, 1)), m12 = static_cast<float>(M(1, 2)),
+              m20 = static_cast<float>(M(2, 0)), m21 = static_cast<float>(M(2, 1)), m22 = static_cast<float>(M(2, 2));
+  const float q0 = static_cast<float>(q.x()), q1 = static_cast<float>(q.y()), q2 = static_cast<float>(q.z());
+  const float Cf = static_cast<float>(C);
   const Eigen::RowVector3d nl = kLightDir.transpose() * N, nh = half.transpose() * N;  // light·(N p), half·(N p)
-  const double n00 = N(0, 0), n01 = N(0, 1), n02 = N(0, 2), n10 = N(1, 0), n11 = N(1, 1), n12 = N(1, 2),
-               n20 = N(2, 0), n21 = N(2, 1), n22 = N(2, 2);
-  const double b0 = f.colour_bgr[0], b1 = f.colour_bgr[1], b2 = f.colour_bgr[2];
+  const float nl0 = static_cast<float>(nl(0)), nl1 = static_cast<float>(nl(1)), nl2 = static_cast<float>(nl(2));
+  const float nh0 = static_cast<float>(nh(0)), nh1 = static_cast<float>(nh(1)), nh2 = static_cast<float>(nh(2));
+  // |N p|² for p on the unit sphere is pᵀ (NᵀN) p: NᵀN = S⁻² is diagonal (Rf is a rotation).
+  const float s0 = static_cast<float>(1.0 / (ax.x() * ax.x())), s1 = static_cast<float>(1.0 / (ax.y() * ax.y())),
+              s2 = static_cast<float>(1.0 / (ax.z() * ax.z()));
+  const float b0 = static_cast<float>(f.colour_bgr[0]), b1 = static_cast<float>(f.colour_bgr[1]),
+              b2 = static_cast<float>(f.colour_bgr[2]);
+  const float rpx = static_cast<float>(radius_px);
   const int id = static_cast<int>(f.id);
+  // One pixel's shading, branch-free, written once for a SIMD vector type V (or
+  // float): the vector lanes and the scalar tail compute the same operations in
+  // the same order, so a pixel's value does not depend on where a row starts.
+  // Returns the premultiplied colour (c0, c1, c2), the coverage alpha and hit
+  // (1 where the ray meets the surface, 0 on the antialiased rim outside it).
+  auto shade = [&](auto x, auto y, auto& c0, auto& c1, auto& c2, auto& alpha, auto& hit) {
+    using V = std::decay_t<decltype(x)>;
+    auto splat = [](float value) {
+      if constexpr (std::is_same_v<V, float>) return value; else return cv::v_setall_f32(value);
+    };
+    auto vmax = [](V a, V b) { if constexpr (std::is_same_v<V, float>) return std::max(a, b); else return cv::v_max(a, b); };
+    auto vmin = [](V a, V b) { if constexpr (std::is_same_v<V, float>) return std::min(a, b); else return cv::v_min(a, b); };
+    auto vsqrt = [](V a) { if constexpr (std::is_same_v<V, float>) return std::sqrt(a); else return cv::v_sqrt(a); };
+    // cond ? a : b, with cond given as a > b comparison's result.
+    auto select_gt = [](V l, V r, V a, V b) {
+      if constexpr (std::is_same_v<V, float>) return l > r ? a : b; else return cv::v_select(l > r, a, b);
+    };
+    const V zero = splat(0.0f), one = splat(1.0f);
+    const V e0 = splat(m00) * x + splat(m01) * y + splat(m02);
+    const V e1 = splat(m10) * x + splat(m11) * y + splat(m12);
+    const V e2 = splat(m20) * x + splat(m21) * y + splat(m22);
+    const V A = e0 * e0 + e1 * e1 + e2 * e2, B = splat(q0) * e0 + splat(q1) * e1 + splat(q2) * e2;
+    const V inv_a = one / A;
+    // Squared distance of the ray from the centre (rays pointing away: far).
+    const V closest2 = select_gt(B, splat(-0.0f), splat(1e9f), splat(Cf + 1.0f) - B * B * inv_a);
+    alpha = vmin(vmax((one - vsqrt(vmax(zero, closest2))) * splat(rpx) + splat(0.5f), zero), one);
+    const V disc = B * B - A * splat(Cf);
+    hit = select_gt(disc, zero, one, zero);
+    // Inside: the nearer root; on the rim just outside: the closest point, pushed
+    // onto the surface.
+    const V t = select_gt(disc, zero, (zero - B - vsqrt(vmax(disc, zero))) * inv_a, (zero - B) * inv_a);
+    V p0 = splat(q0) + t * e0, p1 = splat(q1) + t * e1, p2 = splat(q2) + t * e2;
+    const V rim_scale = one / vsqrt(vmax(p0 * p0 + p1 * p1 + p2 * p2, splat(1e-12f)));
+    const V scale = select_gt(disc, zero, one, rim_scale);
+    p0 = p0 * scale, p1 = p1 * scale, p2 = p2 * scale;
+    const V inv_n = one / vsqrt(splat(s0) * p0 * p0 + splat(s1) * p1 * p1 + splat(s2) * p2 * p2);
+    const V lambert = vmax(zero, (splat(nl0) * p0 + splat(nl1) * p1 + splat(nl2) * p2) * inv_n);
+    V spec = vmax(zero, (splat(nh0) * p0 + splat(nh1) * p1 + splat(nh2) * p2) * inv_n);
+    for (int i = 0; i < 5; ++i) spec = spec * spec;  // ^32
+    const V sh = splat(0.30f) + splat(0.70f) * lambert;
+    const V ks = splat(0.55f) * spec;
+    const V d0 = splat(b0) * sh, d1 = splat(b1) * sh, d2 = splat(b2) * sh;
+    c0 = alpha * (d0 + (splat(255.0f) - d0) * ks);
+    c1 = alpha * (d1 + (splat(255.0f) - d1) * ks);
+    c2 = alpha * (d2 + (splat(255.0f) - d2) * ks);
+  };
+  const std::size_t row_len = static_cast<std::size_t>(width_) + 4;
+  for (auto* buf : {&fruit_row_c0_, &fruit_row_c1_, &fruit_row_c2_, &fruit_row_alpha_, &fruit_row_hit_})
+    buf->resize(row_len);
+  float* __restrict rc0 = fruit_row_c0_.data();
+  float* __restrict rc1 = fruit_row_c1_.data();
+  float* __restrict rc2 = fruit_row_c2_.data();
+  float* __restrict ra = fruit_row_alpha_.data();
+  float* __restrict rh = fruit_row_hit_.data();
+  auto satf = [](float v) { return static_cast<std::uint8_t>(std::clamp(v + 0.5f, 0.0f, 255.0f)); };
   for (int v = box.y; v < box.y + box.height; ++v) {
     auto* out = img.ptr<cv::Vec3b>(v);
     std::int32_t* ids = truth ? truth->fruit_id.ptr<std::int32_t>(v) : nullptr;
     const float* ray = &rays_[static_cast<std::size_t>(v) * width_ * 2];
-    // The silhouette is convex, so each row crosses it in one interval: skip to it
-    // in steps of kStep pixels (with a margin of a step), stop after leaving it.
+    // The silhouette is convex, so each row crosses it in one interval: find it
+    // from both ends of the box in steps of kStep pixels (with a step's margin).
     constexpr int kStep = 4;
     auto closest2_at = [&](int u) {
-      const double x = ray[2 * u], y = ray[2 * u + 1];
-      const double e0 = m00 * x + m01 * y + m02, e1 = m10 * x + m11 * y + m12, e2 = m20 * x + m21 * y + m22;
-      const double A = e0 * e0 + e1 * e1 + e2 * e2, B = q0 * e0 + q1 * e1 + q2 * e2;
-      return B >= 0 ? 1e9 : C + 1.0 - B * B / A;
+      const float x = ray[2 * u], y = ray[2 * u + 1];
+      const float e0 = m00 * x + m01 * y + m02, e1 = m10 * x + m11 * y + m12, e2 = m20 * x + m21 * y + m22;
+      const float A = e0 * e0 + e1 * e1 + e2 * e2, B = q0 * e0 + q1 * e1 + q2 * e2;
+      return B >= 0 ? 1e9f : Cf + 1.0f - B * B / A;
     };
-    const double coarse_limit = std::pow(1.0 + (kStep + 2.0) / radius_px, 2);
-    const int u_end = box.x + box.width;
-    int u_begin = box.x;
-    while (u_begin + kStep < u_end && closest2_at(u_begin + kStep) > coarse_limit) u_begin += kStep;
-    bool entered = false;
-    const double rim_limit = 1.0 + 2.0 / radius_px;
-    const double opaque_limit = radius_px > 0.5 ? (1.0 - 0.5 / radius_px) * (1.0 - 0.5 / radius_px) : -1.0;
-    for (int u = u_begin; u < u_end; ++u) {
-      const double x = ray[2 * u], y = ray[2 * u + 1];
-      const double e0 = m00 * x + m01 * y + m02, e1 = m10 * x + m11 * y + m12, e2 = m20 * x + m21 * y + m22;
-      const double A = e0 * e0 + e1 * e1 + e2 * e2, B = q0 * e0 + q1 * e1 + q2 * e2;
-      const double inv_a = 1.0 / A;
-      const double closest2 = B >= 0 ? 1e9 : C + 1.0 - B * B * inv_a;  // squared distance of the ray from the centre
-      if (closest2 >= rim_limit) {  // more than ≈ 1 px outside the rim
-        if (entered) break;
-        continue;
-      }
-      entered = true;
-      // Well inside the rim alpha is 1 without the square root.
-      const double alpha =
-          closest2 <= opaque_limit ? 1.0
-                                   : std::clamp((1.0 - std::sqrt(std::max(0.0, closest2))) * radius_px + 0.5, 0.0, 1.0);
-      if (alpha <= 0) continue;
-      const double disc = B * B - A * C;
-      double p0, p1, p2;
-      if (disc > 0) {
-        const double t = (-B - std::sqrt(disc)) * inv_a;
-        p0 = q0 + t * e0, p1 = q1 + t * e1, p2 = q2 + t * e2;
-      } else {  // antialiased rim just outside: the closest point, pushed onto the surface
-        const double t = -B * inv_a;
-        p0 = q0 + t * e0, p1 = q1 + t * e1, p2 = q2 + t * e2;
-        const double inv = 1.0 / std::sqrt(p0 * p0 + p1 * p1 + p2 * p2);
-        p0 *= inv, p1 *= inv, p2 *= inv;
-      }
-      const double nx = n00 * p0 + n01 * p1 + n02 * p2, ny = n10 * p0 + n11 * p1 + n12 * p2,
-                   nz = n20 * p0 + n21 * p1 + n22 * p2;
-      const double inv_n = 1.0 / std::sqrt(nx * nx + ny * ny + nz * nz);
-      const double lambert = std::max(0.0, (nl(0) * p0 + nl(1) * p1 + nl(2) * p2) * inv_n);
-      double spec = std::max(0.0, (nh(0) * p0 + nh(1) * p1 + nh(2) * p2) * inv_n);
-      for (int i = 0; i < 5; ++i) spec *= spec;  // ^32
-      const double shade = 0.30 + 0.70 * lambert;
-      const double ks = 0.55 * spec;
-      const double c0 = b0 * shade, c1 = b1 * shade, c2 = b2 * shade;
-      auto& px = out[u];
-      px[0] = sat(alpha * (c0 + (255.0 - c0) * ks) + (1 - alpha) * px[0]);
-      px[1] = sat(alpha * (c1 + (255.0 - c1) * ks) + (1 - alpha) * px[1]);
-      px[2] = sat(alpha * (c2 + (255.0 - c2) * ks) + (1 - alpha) * px[2]);
-      if (ids != nullptr && disc > 0) ids[u] = id;
+    const float coarse_limit = static_cast<float>(std::pow(1.0 + (kStep + 2.0) / radius_px, 2));
+    int u_begin = box.x, u_last = box.x + box.width - 1;
+    while (u_begin + kStep <= u_last && closest2_at(u_begin + kStep) > coarse_limit) u_begin += kStep;
+    while (u_last - kStep >= u_begin && closest2_at(u_last - kStep) > coarse_limit) u_last -= kStep;
+    const int n = u_last - u_begin + 1;
+    if (n <= 0) continue;
+    const float* rr = ray + 2 * u_begin;
+    int i = 0;
+#if CV_SIMD128
+    for (; i + 4 <= n; i += 4) {
+      cv::v_float32x4 x, y, c0, c1, c2, alpha, hit;
+      cv::v_load_deinterleave(rr + 2 * i, x, y);
+      shade(x, y, c0, c1, c2, alpha, hit);
+      cv::v_store(rc0 + i, c0), cv::v_store(rc1 + i, c1), cv::v_store(rc2 + i, c2);
+      cv::v_store(ra + i, alpha), cv::v_store(rh + i, hit);
+    }
+#endif
+    for (; i < n; ++i) shade(rr[2 * i], rr[2 * i + 1], rc0[i], rc1[i], rc2[i], ra[i], rh[i]);
+    for (i = 0; i < n; ++i) {
+      const float alpha = ra[i];
+      if (!(alpha > 0.0f)) continue;
+      auto& px = out[u_begin + i];
+      const float keep = 1.0f - alpha;
+      px[0] = satf(rc0[i] + keep * px[0]);
+      px[1] = satf(rc1[i] + keep * px[1]);
+      px[2] = satf(rc2[i] + keep * px[2]);
+      if (ids != nullptr && rh[i] > 0.0f) ids[u_begin + i] = id;
     }
   }
 }
@@ -585,19 +658,27 @@ void Renderer::finish_frame(cv::Mat& img, double gain, std::uint64_t frame_index
     std::swap(img, blur_tmp_);
   }
   const int g = static_cast<int>(std::lround(gain * 256.0));
-  const std::size_t n = static_cast<std::size_t>(width_) * height_ * 3;
   cv::Mat lut(1, 256, CV_8U);
   for (int i = 0; i < 256; ++i) lut.at<std::uint8_t>(i) = static_cast<std::uint8_t>(std::min(255, (i * g + 128) >> 8));
   cv::LUT(img, lut, img);
   if (noise_pos_.empty()) return;
-  // A different window of the noise table for every (seed, frame index).
+  // A different window of the noise table for every (seed, frame index, row).
   std::seed_seq seq{seed_, static_cast<std::uint32_t>(frame_index), static_cast<std::uint32_t>(frame_index >> 32)};
   std::mt19937 rng(seq);
-  const std::size_t offset = std::uniform_int_distribution<std::size_t>(0, n - 1)(rng);
-  const cv::Mat pos(height_, width_, CV_8UC3, &noise_pos_[offset]);
-  const cv::Mat neg(height_, width_, CV_8UC3, &noise_neg_[offset]);
-  cv::add(img, pos, img);
-  cv::subtract(img, neg, img);
+  const int row_bytes = width_ * 3;
+  for (int v = 0; v < height_; ++v) {
+    const std::size_t offset = rng() % kNoiseTableBytes;
+    std::uint8_t* __restrict px = img.ptr<std::uint8_t>(v);
+    const std::uint8_t* __restrict pos = &noise_pos_[offset];
+    const std::uint8_t* __restrict neg = &noise_neg_[offset];
+    int i = 0;
+#if CV_SIMD128
+    for (; i + 16 <= row_bytes; i += 16)  // saturating byte arithmetic
+      cv::v_store(px + i, (cv::v_load(px + i) + cv::v_load(pos + i)) - cv::v_load(neg + i));
+#endif
+    for (; i < row_bytes; ++i)
+      px[i] = static_cast<std::uint8_t>(std::clamp(static_cast<int>(px[i]) + pos[i] - neg[i], 0, 255));
+  }
 }
 
 void Renderer::render_into(cv::Mat& out, const World& world, const Eigen::Isometry3d& T_base_flange, double t_s,

@@ -1,7 +1,10 @@
 // Dry-run throughput (issue 7): on 640×480 frames, ≥ 300 frames/s on one core
 // without annotation output and ≥ 60 frames/s with annotated PNGs written. The
 // frames are rendered once by the simulated camera into a temporary folder
-// (a plain image folder, so PNG decoding is part of what is measured).
+// (a plain image folder, so PNG decoding is part of what is measured), written
+// as `softpick run --record` writes them (PngEncoding::Stored, its default); a
+// third benchmark replays the same frames written compact, and a fourth frames
+// written by cv::imwrite's defaults (PNGs from elsewhere), for comparison.
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
@@ -9,6 +12,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "softpick/camera/png_writer.hpp"
 #include "softpick/cell/dry_run.hpp"
 #include "softpick/core/pose.hpp"
 #include "softpick/sim/renderer.hpp"
@@ -24,7 +28,7 @@ constexpr int kFrames = 60;
 class BenchFrames {
  public:
   BenchFrames() : dir_(fs::temp_directory_path() / ("softpick-bench-dry-run-" + std::to_string(::getpid()))) {
-    fs::create_directories(dir_ / "frames");
+    for (const char* d : {"stored", "compact", "opencv"}) fs::create_directories(dir_ / d);
     const auto scene = softpick::sim::load_scene(fs::path(SOFTPICK_SOURCE_DIR) / "config/scenes/slow_belt.yaml");
     softpick::sim::World world(scene, 1);
     softpick::sim::Renderer renderer(scene, 1);
@@ -36,14 +40,17 @@ class BenchFrames {
       const double t_s = 0.1 * i;
       world.advance_to(t_s);
       renderer.render_into(frame, world, look, t_s, static_cast<std::uint64_t>(i));
-      cv::imwrite((dir_ / "frames" / cv::format("frame_%06d.png", i)).string(), frame);
+      const std::string name = cv::format("frame_%06d.png", i);
+      softpick::write_png(dir_ / "stored" / name, frame, softpick::PngEncoding::Stored);
+      softpick::write_png(dir_ / "compact" / name, frame, softpick::PngEncoding::Compact);
+      cv::imwrite((dir_ / "opencv" / name).string(), frame);
     }
   }
   ~BenchFrames() {
     std::error_code ec;
     fs::remove_all(dir_, ec);
   }
-  fs::path frames() const { return dir_ / "frames"; }
+  fs::path frames(const char* encoding) const { return dir_ / encoding; }
   fs::path out(const char* name) const { return dir_ / name; }
 
  private:
@@ -55,13 +62,13 @@ const BenchFrames& bench_frames() {
   return frames;
 }
 
-void dry_run_bench(benchmark::State& state, bool annotate) {
+void dry_run_bench(benchmark::State& state, bool annotate, const char* input = "stored") {
   cv::setNumThreads(1);
   const auto& frames = bench_frames();
   const softpick::CellConfig config = softpick::load_cell_config(fs::path(SOFTPICK_SOURCE_DIR) / "config/sim.yaml");
   softpick::DryRunOptions o;
-  o.source = frames.frames();
-  o.out_dir = frames.out(annotate ? "out_annotated" : "out_plain");
+  o.source = frames.frames(input);
+  o.out_dir = frames.out(annotate ? "out_annotated" : "out_plain");  // annotated: compact, the default
   o.annotate = annotate;
   softpick::DryRunSummary last;
   for (auto _ : state) {
@@ -87,5 +94,11 @@ BENCHMARK(BM_DryRunNoAnnotate)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_DryRunAnnotated(benchmark::State& state) { dry_run_bench(state, true); }
 BENCHMARK(BM_DryRunAnnotated)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_DryRunNoAnnotateCompactInput(benchmark::State& state) { dry_run_bench(state, false, "compact"); }
+BENCHMARK(BM_DryRunNoAnnotateCompactInput)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_DryRunNoAnnotateOpenCvInput(benchmark::State& state) { dry_run_bench(state, false, "opencv"); }
+BENCHMARK(BM_DryRunNoAnnotateOpenCvInput)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -250,6 +250,34 @@ TEST(FruitTracker, AttemptedTrackAbsorbsDetectionsButIsNotOffered) {
   EXPECT_THROW(tracker.mark_attempted(999), InputError);
 }
 
+// The default: a fruit seen again where it was after a grasp (the grasp missed)
+// is offered once more, after min_hits new frames; one that is not seen again
+// (grasped) never is, and no fruit is offered a third time.
+TEST(FruitTracker, RetriesAFruitSeenAgainAfterAnAttemptOnce) {
+  FruitTracker tracker(belt_config(), -0.35, 0.35);
+  FruitObservation o;
+  o.position_m = {0.0, -0.4, 0.03};
+  const int id = tracker.update(0.0, {o}, kAlwaysInView)[0];
+  tracker.update(kFrame_s, {o}, kAlwaysInView);
+  ASSERT_EQ(tracker.pickable(kFrame_s).size(), 1u);
+  tracker.mark_attempted(id);
+  EXPECT_TRUE(tracker.pickable(kFrame_s).empty()) << "not offered again before it is seen again";
+  // Out of view (the arm is away): it coasts, and is still not offered.
+  tracker.update(2 * kFrame_s, {}, [](const Eigen::Vector3d&) { return false; });
+  EXPECT_TRUE(tracker.pickable(2 * kFrame_s).empty());
+  EXPECT_EQ(tracker.update(3 * kFrame_s, {o}, kAlwaysInView)[0], id);
+  EXPECT_TRUE(tracker.pickable(3 * kFrame_s).empty()) << "one frame is below min_hits";
+  EXPECT_EQ(tracker.update(4 * kFrame_s, {o}, kAlwaysInView)[0], id);
+  ASSERT_EQ(tracker.pickable(4 * kFrame_s).size(), 1u) << "seen again twice: the grasp missed, retry";
+  EXPECT_EQ(tracker.pickable(4 * kFrame_s)[0]->id, id);
+  tracker.mark_attempted(id);
+  EXPECT_EQ(tracker.find(id)->attempts, 2);
+  for (int k = 5; k < 12; ++k) {
+    EXPECT_EQ(tracker.update(k * kFrame_s, {o}, kAlwaysInView)[0], id);
+    EXPECT_TRUE(tracker.pickable(k * kFrame_s).empty()) << "at max attempts (2), frame " << k;
+  }
+}
+
 TEST(FruitTracker, PickableOnlyInsideWindow) {
   FruitTracker tracker(belt_config(), -0.35, 0.35);
   for (double x : {-0.5, 0.0, 0.5}) {

@@ -67,6 +67,34 @@ class FailingValve final : public Valve {
   Valve& inner_;
 };
 
+/// A valve whose first `dead_inflations` inflations give no air (the supply
+/// hose was kinked): the command succeeds, the gripper stays open.
+class NoAirValve final : public Valve {
+ public:
+  NoAirValve(Valve& inner, int dead_inflations)
+      : Valve("no-air test valve", ValveSafeState::vent), inner_(inner), dead_(dead_inflations) {}
+  ~NoAirValve() override { shut_down(); }
+
+ protected:
+  void open_device() override {
+    if (inner_.lifecycle() == ValveLifecycle::unconfigured) inner_.configure();
+    if (inner_.lifecycle() != ValveLifecycle::active) inner_.activate();
+  }
+  void write_output(bool energised) override {
+    if (inner_.lifecycle() != ValveLifecycle::active) inner_.activate();
+    if (energised && dead_ > 0) {
+      --dead_;
+      return;
+    }
+    inner_.set_open(energised);
+  }
+  void close_device() noexcept override { inner_.enter_safe_state(); }
+
+ private:
+  Valve& inner_;
+  int dead_;
+};
+
 struct Rig {
   explicit Rig(const std::string& scene = "static_table.yaml", std::uint32_t seed = 3)
       : config(sim_config(scene, seed)), hw(CellHardware::create(config)) {}
@@ -194,6 +222,31 @@ TEST(PickingFaults, BrokenCameraEndsInFaultAfterTheRecoveries) {
   EXPECT_NE(s.stop_reason.find("USB disconnected"), std::string::npos) << s.stop_reason;
   EXPECT_NE(s.stop_reason.find("after 2 recoveries in a row"), std::string::npos) << s.stop_reason;
   EXPECT_EQ(s.picks_attempted, 0);
+  rig.expect_safe();
+}
+
+// A grasp that closes on nothing leaves the fruit where it was: the next look
+// sees it again, the attempt is counted as missed, and the same fruit is picked
+// on a second attempt (once it has been seen again; the cell may pick others
+// first). The table of eight is cleared in nine attempts.
+TEST(PickingFaults, AMissedGraspIsSeenAndRetriedOnce) {
+  Rig rig;
+  NoAirValve valve(rig.hw->valve(), 1);
+  PickingCell cell(rig.config, rig.hw->arm(), valve, rig.hw->camera(), rig.hw->pose_history());
+  const RunSummary s = rig.run(cell, 9, 120);
+  EXPECT_FALSE(s.fault) << s.stop_reason;
+  EXPECT_EQ(s.picks_attempted, 9);
+  EXPECT_EQ(s.picks_verified_missed, 1);
+  const auto grasps = reasons_into(cell.state_machine(), CellState::grasp);
+  ASSERT_EQ(grasps.size(), 9u) << joined(grasps);
+  // "fruit N (…) at …": the first attempt's track is attempted exactly twice.
+  auto track_of = [](const std::string& reason) { return reason.substr(0, reason.find(" (")); };
+  const auto first = track_of(grasps[0]);
+  EXPECT_EQ(std::count_if(grasps.begin(), grasps.end(), [&](const auto& g) { return track_of(g) == first; }), 2)
+      << joined(grasps);
+  const auto score = rig.hw->simulator()->score().report();
+  EXPECT_EQ(score.picked, 8) << "the retry picks the fruit the first grasp missed";
+  EXPECT_EQ(score.damaged + score.dropped, 0);
   rig.expect_safe();
 }
 

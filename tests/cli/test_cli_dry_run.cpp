@@ -39,8 +39,10 @@ TEST(CliDryRun, ReplaysARecordedRunToTheSamePlans) {
                                240);
   ASSERT_EQ(rec.exit_code, 0) << rec.out << rec.err;
   // A dropped frame would leave the replay's tracker short of one the live run
-  // saw: the recorder must keep up (it writes ~8 ms PNGs against 33 ms frames).
+  // saw: the recorder must keep up (it writes ~1.3 ms PNGs against 33 ms frames).
   ASSERT_NE(rec.err.find("(0 dropped"), std::string::npos) << "the recorder dropped frames\n" << rec.err;
+  // The default --record-png is stored: the raw 640×480 BGR pixels plus headers.
+  EXPECT_GE(std::filesystem::file_size(session / "frame_000000.png"), 640u * 480u * 3u);
   const auto out = tmp / "out";
   const auto r = run_command({softpick_cli(), "dry-run", session.string(), "--out", out.string()}, 240);
   ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
@@ -58,15 +60,20 @@ TEST(CliDryRun, ReplaysARecordedRunToTheSamePlans) {
   EXPECT_NE(summary.find("\"planned_picks\":" + std::to_string(plans)), std::string::npos) << summary;
 }
 
-TEST(CliDryRun, NamesBadFramesAndGoesOn) {
-  TempDir tmp;
+/// tmp/frames/NAME.png for each name: the sample belt image. Returns the folder.
+std::filesystem::path sample_frames(const TempDir& tmp, std::initializer_list<const char*> names) {
   const auto dir = tmp / "frames";
   std::filesystem::create_directories(dir);
   const cv::Mat good = cv::imread((testing::source_dir() / "tests/data/sample_belt.png").string(), cv::IMREAD_COLOR);
-  ASSERT_FALSE(good.empty());
-  ASSERT_TRUE(cv::imwrite((dir / "a.png").string(), good));
+  EXPECT_FALSE(good.empty());
+  for (const char* n : names) EXPECT_TRUE(cv::imwrite((dir / (std::string(n) + ".png")).string(), good));
+  return dir;
+}
+
+TEST(CliDryRun, NamesBadFramesAndGoesOn) {
+  TempDir tmp;
+  const auto dir = sample_frames(tmp, {"a", "c"});
   tmp.write("frames/b_zero.png", "");
-  ASSERT_TRUE(cv::imwrite((dir / "c.png").string(), good));
   const auto out = tmp / "out";
   const auto r = run_command({softpick_cli(), "dry-run", dir.string(), "--out", out.string(), "--no-annotate",
                               "--pose", "0,-0.4,0.45,3.14159265358979,0,0"},
@@ -83,6 +90,32 @@ TEST(CliDryRun, NamesBadFramesAndGoesOn) {
   EXPECT_EQ(q.out, "");
   EXPECT_NE(q.err.find("b_zero.png"), std::string::npos) << q.err;  // warnings still name the bad frame
   EXPECT_TRUE(std::filesystem::exists(tmp / "q" / "summary.json"));
+}
+
+TEST(CliDryRun, WritesAnnotatedFramesCompactByDefaultAndStoredOnRequest) {
+  TempDir tmp;
+  const auto dir = sample_frames(tmp, {"a"});
+  const std::string pose = "0,-0.4,0.45,3.14159265358979,0,0";
+  const auto compact = run_command({softpick_cli(), "dry-run", dir.string(), "--out", (tmp / "c").string(), "--quiet",
+                                    "--pose", pose},
+                                   120);
+  ASSERT_EQ(compact.exit_code, 0) << compact.out << compact.err;
+  const auto stored = run_command({softpick_cli(), "dry-run", dir.string(), "--out", (tmp / "s").string(), "--quiet",
+                                   "--pose", pose, "--annotated-png", "stored"},
+                                  120);
+  ASSERT_EQ(stored.exit_code, 0) << stored.out << stored.err;
+  const auto c_png = tmp / "c" / "annotated" / "frame_000000.png", s_png = tmp / "s" / "annotated" / "frame_000000.png";
+  const cv::Mat c_img = cv::imread(c_png.string(), cv::IMREAD_COLOR), s_img = cv::imread(s_png.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(c_img.empty());
+  ASSERT_FALSE(s_img.empty());
+  EXPECT_EQ(cv::norm(c_img, s_img, cv::NORM_INF), 0) << "the two encodings must hold the same pixels";
+  EXPECT_GE(std::filesystem::file_size(s_png), static_cast<std::uintmax_t>(s_img.total() * 3));
+  EXPECT_LT(std::filesystem::file_size(c_png), std::filesystem::file_size(s_png));
+  const auto bad = run_command({softpick_cli(), "dry-run", dir.string(), "--out", (tmp / "b").string(),
+                                "--annotated-png", "zip"},
+                               60);
+  EXPECT_EQ(bad.exit_code, 2) << bad.out << bad.err;
+  EXPECT_NE(bad.err.find("annotated-png"), std::string::npos) << bad.err;
 }
 
 TEST(CliDryRun, MissingSourceExitsTwoNamingIt) {

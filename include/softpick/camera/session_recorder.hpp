@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "softpick/camera/camera.hpp"
+#include "softpick/camera/png_writer.hpp"
 #include "softpick/core/pose.hpp"
 
 namespace softpick {
@@ -32,6 +33,11 @@ struct SessionRecorderOptions {
   /// The config in force, copied as config.yaml so a replay finds it
   /// (RecordedCamera::session_config()); empty: none.
   std::filesystem::path config_file;
+  /// How frames are written. Stored (the default) is the raw pixels in a PNG:
+  /// 0.9 MB per 640×480 frame, written in ≈ 1.3 ms and replayed by dry-run at
+  /// several hundred frames/s; compact halves the size and costs ≈ 5 ms per frame
+  /// to decode (see png_writer.hpp).
+  PngEncoding png = PngEncoding::Stored;
 };
 
 class SessionRecorder {

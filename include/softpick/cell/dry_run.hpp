@@ -21,7 +21,9 @@
 #include <string>
 #include <vector>
 
+#include "softpick/camera/png_writer.hpp"
 #include "softpick/camera/recorded_camera.hpp"
+#include "softpick/cell/fruit_tracker.hpp"
 #include "softpick/config/cell_config.hpp"
 #include "softpick/core/pose.hpp"
 
@@ -31,9 +33,12 @@ struct DryRunOptions {
   std::filesystem::path source;   ///< session folder, image folder or video file
   std::filesystem::path out_dir;  ///< created if missing; existing outputs are replaced
   bool annotate = true;           ///< write annotated/frame_NNNNNN.png
+  /// How annotated frames are written: compact by default (half the disk of
+  /// stored, ≈ 7 ms per frame to encode; stored ≈ 1.3 ms). See png_writer.hpp.
+  PngEncoding annotated_png = PngEncoding::Compact;
   /// Flange pose for frames that carry none (image folders, videos); empty: the config's look pose.
   std::optional<UrPose> pose;
-  int max_attempts_per_fruit = 1;  ///< as PickingCellOptions (the live default)
+  int max_attempts_per_fruit = kDefaultMaxAttemptsPerFruit;  ///< as PickingCellOptions (the live default)
 };
 
 /// The config a dry run of `source` uses, and how it was found.

@@ -32,7 +32,7 @@ struct FrameResult {
 class FramePipeline {
  public:
   /// The tracker's window and attempts come from the picking config.
-  FramePipeline(const CellConfig& config, FruitLocalizer localizer, int max_attempts = 1);
+  FramePipeline(const CellConfig& config, FruitLocalizer localizer, int max_attempts = kDefaultMaxAttemptsPerFruit);
 
   /// Detects, localises and tracks (no planning).
   FrameResult perceive(const cv::Mat& bgr, double robot_time_s, const Eigen::Isometry3d& T_base_flange);

@@ -8,8 +8,10 @@
 // have been visible (the caller's `in_view` predicate); out of view it coasts
 // on its velocity until it passes the downstream end of the pick window.
 //
-// Attempted tracks are kept (so the same fruit is recognised again and never
-// offered twice) and are no longer pickable once they reach max attempts.
+// Attempted tracks are kept, so the same fruit is recognised and never offered
+// twice. A fruit that was grasped is gone and never seen again; one that is seen
+// again where it was (min_hits frames after the attempt: the grasp missed it, or
+// knocked it a little) is offered once more, up to max attempts in all.
 #include <Eigen/Core>
 #include <functional>
 #include <optional>
@@ -19,6 +21,10 @@
 #include "softpick/config/cell_config.hpp"
 
 namespace softpick {
+
+/// Grasp attempts per fruit, for the live cell and dry-run alike: the first, and
+/// one retry of a fruit seen again after a missed grasp.
+constexpr int kDefaultMaxAttemptsPerFruit = 2;
 
 /// One localised detection of a frame.
 struct FruitObservation {
@@ -38,6 +44,7 @@ struct FruitTrack {
   int hits = 0;                          ///< frames with an associated detection
   int missed = 0;                        ///< consecutive in-view frames without one
   int attempts = 0;                      ///< grasp attempts made on it
+  int hits_at_last_attempt = 0;          ///< `hits` when the last attempt was made
   Eigen::Vector2d last_pixel{0, 0};
   FruitObservation last_observation;
 
@@ -53,7 +60,8 @@ struct FruitTrack {
 class FruitTracker {
  public:
   /// Throws InputError on non-positive noise or gate.
-  FruitTracker(TrackingConfig config, double window_min_x_m, double window_max_x_m, int max_attempts = 1);
+  FruitTracker(TrackingConfig config, double window_min_x_m, double window_max_x_m,
+               int max_attempts = kDefaultMaxAttemptsPerFruit);
 
   /// Folds in the detections of one frame captured at robot time t_s (non-decreasing).
   /// `in_view(p)` says whether a base-frame point was inside that frame (for misses).
@@ -65,9 +73,11 @@ class FruitTracker {
 
   const std::vector<FruitTrack>& tracks() const noexcept { return tracks_; }
   const FruitTrack* find(int id) const;
-  /// Tracks that may be picked: confirmed (≥ min_hits), attempts < max, inside the window at t_s.
+  /// Tracks that may be picked: confirmed (≥ min_hits), velocity known, inside the
+  /// window at t_s, and either never attempted or seen again (≥ min_hits frames)
+  /// since the last attempt with attempts < max.
   std::vector<const FruitTrack*> pickable(double t_s) const;
-  /// Records an attempt on the track (it is never offered again once at max attempts).
+  /// Records an attempt on the track: it is offered again only if seen again.
   void mark_attempted(int id);
   const TrackingConfig& config() const noexcept { return config_; }
   /// The belt's velocity, estimated from the well-established tracks (all fruit

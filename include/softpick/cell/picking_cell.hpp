@@ -63,7 +63,8 @@ struct PickingCellOptions {
   std::function<void(const CellTransition&)> on_transition;
   std::function<void(const RunSummary&)> on_pick;
   double recover_timeout_s = 10.0;       ///< longest wait for a link/protective stop to clear
-  int max_attempts_per_fruit = 1;
+  /// The first grasp and retries of a fruit seen again where it was (fruit_tracker.hpp).
+  int max_attempts_per_fruit = kDefaultMaxAttemptsPerFruit;
 };
 
 class PickingCell {

@@ -75,7 +75,7 @@ class Renderer {
   void render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, double travel_m);
   void render_checkerboard(cv::Mat& img, const Eigen::Isometry3d& T_base_camera);
   void render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, const Fruit& f,
-                    const Eigen::Vector3d& centre_base_m, RenderTruth* truth) const;
+                    const Eigen::Vector3d& centre_base_m, RenderTruth* truth);
   bool pixel_box(const Eigen::Isometry3d& T_camera_base, const std::vector<Eigen::Vector3d>& corners_base,
                  cv::Rect& box) const;
   /// Pixel of a camera-frame point inside the field of view, else nullopt.
@@ -98,6 +98,10 @@ class Renderer {
   std::vector<float> scratch_;          ///< board coordinates of a bounding box
   cv::Mat blur_tmp_;
   std::vector<float> belt_row_s_, belt_row_w_, belt_row_l_;  ///< per-row scratch of render_belt
+  /// Per-row scratch of render_fruit: premultiplied colour, coverage, and whether
+  /// the ray hits the surface (1) or only the antialiased rim (0).
+  std::vector<std::int32_t> shadow_row_;  ///< per-row darkening factors of a contact shadow (×256)
+  std::vector<float> fruit_row_c0_, fruit_row_c1_, fruit_row_c2_, fruit_row_alpha_, fruit_row_hit_;
 };
 
 }  // namespace softpick::sim
