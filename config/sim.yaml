@@ -60,7 +60,10 @@ back_projection:
   literal_scale: 0.37
 
 # Where the arm holds the camera over the belt: [x y z rx ry rz] (m, axis-angle rad).
-look_pose: [-0.06, -0.40, 0.50, 3.14159265, 0.0, 0.0]
+# High enough that the view spans the belt's width (a fruit riding at the edge is
+# seen whole, not cut by the image border) and a fruit stays in view for ≈ 5 s at
+# 0.1 m/s, longer than the arm is away on a pick.
+look_pose: [-0.06, -0.40, 0.62, 3.14159265, 0.0, 0.0]
 
 # The simulated cell this config runs against (arm.link: sim).
 sim:
@@ -87,6 +90,7 @@ picking:
   frame_timeout_s: 1.0
   max_frame_age_s: 0.25
   no_fruit_wait_s: 0.1
+  entering_hold_s: 1.0        # wait for a fruit coming into view before leaving to pick (moving belt)
   command_timeout_s: 10.0
   max_recoveries: 5
   window_min_x_m: -0.45

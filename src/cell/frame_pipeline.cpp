@@ -28,7 +28,41 @@ FramePipeline::FramePipeline(const CellConfig& config, FruitLocalizer localizer,
       tracker_(config.picking.tracking, config.picking.window_min_x_m, config.picking.window_max_x_m, max_attempts),
       planner_(config.picking, config.arm, config.valve.inflate_time_s, config.look_pose),
       width_px_(localizer_.camera().intrinsics().image_width_px),
-      height_px_(localizer_.camera().intrinsics().image_height_px) {}
+      height_px_(localizer_.camera().intrinsics().image_height_px),
+      entering_hold_s_(config.picking.entering_hold_s),
+      belt_prior_m_s_(config.picking.tracking.belt_velocity_prior_m_s[0],
+                      config.picking.tracking.belt_velocity_prior_m_s[1]) {}
+
+bool FramePipeline::is_entering(const DetectedFruit& d, const Eigen::Isometry3d& T_base_flange) const {
+  // The belt's direction: the tracker's estimate once it has one, else the prior.
+  constexpr double kMovingBelt_m_s = 0.01;
+  const Eigen::Vector2d belt = tracker_.belt_velocity().value_or(belt_prior_m_s_);
+  if (belt.norm() < kMovingBelt_m_s) return false;
+  // The belt's direction in the image, at the image centre: fruit come in over
+  // the border it points away from (a fruit cut by a side border is not entering).
+  Eigen::Vector2d along_px;
+  try {
+    const auto& k = localizer_.camera().intrinsics();
+    const Eigen::Vector2d c_px(0.5 * k.image_width_px, 0.5 * k.image_height_px);
+    const Eigen::Vector3d c = localizer_.locate(c_px, T_base_flange);
+    const Eigen::Vector2d step = 0.01 * belt.normalized();
+    const Eigen::Isometry3d T_camera_base = (T_base_flange * localizer_.T_flange_camera()).inverse();
+    const Eigen::Vector3d q = T_camera_base * (c + Eigen::Vector3d(step.x(), step.y(), 0.0));
+    if (q.z() <= 1e-3) return false;
+    along_px = localizer_.camera().project(q) - c_px;
+  } catch (const GeometryError&) {
+    return false;
+  }
+  const double n = along_px.norm();
+  if (!(n > 0)) return false;
+  constexpr int kMarginPx = 2;
+  const Eigen::Vector2d u = along_px / n;
+  constexpr double kMostly = 0.5;  // the belt runs within 60° of the image axis
+  return (d.bbox.x <= kMarginPx && u.x() > kMostly) ||
+         (d.bbox.x + d.bbox.width >= width_px_ - kMarginPx && u.x() < -kMostly) ||
+         (d.bbox.y <= kMarginPx && u.y() > kMostly) ||
+         (d.bbox.y + d.bbox.height >= height_px_ - kMarginPx && u.y() < -kMostly);
+}
 
 bool FramePipeline::in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange,
                             double margin_px) const {
@@ -82,8 +116,10 @@ FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, con
     // small: it is not an observation of the fruit's centre. It is seen whole a
     // frame or two later (or was, a frame or two before).
     if (touches_border(d)) {
-      r.localisation_errors.push_back(fmt::format("fruit at ({:.0f}, {:.0f}) px touches the image border: not used",
-                                                  d.u_px, d.v_px));
+      const bool entering = is_entering(d, T_base_flange);
+      r.entering += entering;
+      r.localisation_errors.push_back(fmt::format("fruit at ({:.0f}, {:.0f}) px touches the image border{}: not used",
+                                                  d.u_px, d.v_px, entering ? " (coming into view)" : ""));
       continue;
     }
     try {
@@ -130,10 +166,27 @@ FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, con
   return r;
 }
 
-void FramePipeline::plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from) const {
+void FramePipeline::plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from) {
   const auto t0 = Clock::now();
   result.rejections.clear();
+  result.hold.clear();
   result.plan = planner_.choose(tracker_.pickable(now_s), now_s, from, &result.rejections);
+  if (result.plan && result.plan->moving && result.entering > 0 && entering_hold_s_ > 0) {
+    if (!hold_since_s_) hold_since_s_ = now_s;
+    const double left_s = *hold_since_s_ + entering_hold_s_ - now_s;
+    if (left_s > 0) {
+      // Wait only while the chosen fruit would still be picked after the wait.
+      const auto later = planner_.choose(tracker_.pickable(now_s + left_s), now_s + left_s, from, nullptr);
+      if (later && later->track_id == result.plan->track_id) {
+        result.hold = fmt::format("{} fruit coming into view: fruit {} waits (up to {:.2f} s more)", result.entering,
+                                  result.plan->track_id, left_s);
+        result.plan.reset();
+        result.plan_s = seconds_since(t0);
+        return;
+      }
+    }
+  }
+  if (result.plan || result.entering == 0) hold_since_s_.reset();
   result.plan_s = seconds_since(t0);
 }
 

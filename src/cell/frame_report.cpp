@@ -82,7 +82,10 @@ std::string frame_result_json(const FrameResult& r, std::uint64_t frame_index) {
     if (i) out += ',';
     out += fmt::format("{{\"fruit\":{},\"reason\":{}}}", r.rejections[i].track_id, quoted(r.rejections[i].reason));
   }
-  out += "]}";
+  out += "]";
+  if (r.entering > 0) out += fmt::format(",\"entering\":{}", r.entering);
+  if (!r.hold.empty()) out += fmt::format(",\"hold\":{}", quoted(r.hold));
+  out += "}";
   return out;
 }
 

@@ -525,6 +525,8 @@ struct PickingCell::Impl {
       if (pipeline->tracker().tracks().empty()) {
         go(CellState::detect, fmt::format("nothing detected: waiting {} s", config.picking.no_fruit_wait_s));
         wait_until_robot_time(robot_now() + config.picking.no_fruit_wait_s);
+      } else if (!r.hold.empty()) {
+        go(CellState::detect, r.hold);
       } else {
         go(CellState::detect, fmt::format("nothing pickable yet ({} tracks)", pipeline->tracker().tracks().size()));
       }

@@ -181,6 +181,7 @@ PickingConfig read_picking(const YamlMap& m) {
   p.frame_timeout_s = m.number_or("frame_timeout_s", p.frame_timeout_s, 0.01, 60);
   p.max_frame_age_s = m.number_or("max_frame_age_s", p.max_frame_age_s, 0.001, 60);
   p.no_fruit_wait_s = m.number_or("no_fruit_wait_s", p.no_fruit_wait_s, 0.0, 60);
+  p.entering_hold_s = m.number_or("entering_hold_s", p.entering_hold_s, 0.0, 10);
   p.command_timeout_s = m.number_or("command_timeout_s", p.command_timeout_s, 0.1, 600);
   p.max_recoveries = m.integer_or("max_recoveries", p.max_recoveries, 0, 1000);
   p.tracking = read_tracking(m.map_or_empty("tracking"));

@@ -218,14 +218,19 @@ struct RtdeServer::Impl {
           {
             std::lock_guard lock(state_mutex);
             ok = output.has_value() || !inputs.empty();
-            if (ok) {
+          }
+          if (!ok) warn_client("START refused: no output or input recipe is set up");
+          // The reply goes out before the first data package, as a controller
+          // sends it: the streamer starts only after it.
+          send(encode(StartReply{ok}));
+          if (ok) {
+            {
+              std::lock_guard lock(state_mutex);
               started = true;
               ++generation;
             }
+            state_cv.notify_all();
           }
-          state_cv.notify_all();
-          if (!ok) warn_client("START refused: no output or input recipe is set up");
-          send(encode(StartReply{ok}));
           return;
         }
         case PacketType::pause: {

@@ -95,14 +95,16 @@ void run_belt(const std::string& scene, std::uint32_t seed, double duration_s, d
   const auto outcome = belt_outcome(score, testing::initial_fruit_ids(config));
   ASSERT_GE(outcome.settled, 10) << "too few fruit reached the end of their ride to judge";
   EXPECT_GE(outcome.rate(), min_rate) << fmt::format("{} of {} settled fruit picked", outcome.picked, outcome.settled);
+  const auto report = score.report();
+  std::cout << fmt::format("{} (seed {}): {} of {} settled fruit picked, {:.1f} picks/min, localisation error "
+                           "mean {:.2f} mm, p95 {:.2f} mm\n",
+                           scene, seed, outcome.picked, outcome.settled, summary.picks_per_min,
+                           report.loc_err_mm_mean, report.loc_err_mm_p95);
   EXPECT_EQ(score.report().damaged, 0);
 }
 
 // 0.1 m/s: a fruit every 5 s ± 30 %; 0.3 m/s: every 6 s ± 20 % (see the scenes).
-// The target at 0.1 m/s is 98 %; measured 19–20 of 20 settled fruit, so
-// the test holds the cell to 95 % (one miss in 20) until the remaining miss is
-// understood — a known gap, reported in the note.
-TEST(SlowBelt, PicksAtLeast95Percent) { run_belt("slow_belt.yaml", 7, 100.0, 0.95); }
+TEST(SlowBelt, PicksAtLeast98Percent) { run_belt("slow_belt.yaml", 7, 100.0, 0.98); }
 
 TEST(FastBelt, PicksAtLeast90Percent) { run_belt("fast_belt.yaml", 7, 100.0, 0.90); }
 

@@ -38,14 +38,14 @@ TEST(CliArm, StatusJsonOnTheSimulatedCell) {
   for (const char* key : {"\"controller_version\":\"5.15.0.0\"", "\"tcp_pose\":[", "\"q\":[", "\"robot_mode\":\"RUNNING\"",
                           "\"safety_mode\":\"NORMAL\"", "\"runtime_state\":"})
     EXPECT_THAT(r.out, HasSubstr(key));
-  EXPECT_THAT(r.out, HasSubstr("\"tcp_pose\":[-0.06,-0.4,0.5"));  // the config's look pose, where the sim starts
+  EXPECT_THAT(r.out, HasSubstr("\"tcp_pose\":[-0.06,-0.4,0.62"));  // the config's look pose, where the sim starts
 }
 
 TEST(CliArm, StatusOverModbus) {
   auto r = run_command({softpick_cli(), "arm", "status", "--config", sim_config(), "--link", "modbus"});
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_THAT(r.out, HasSubstr("link:               modbus 127.0.0.1:"));
-  EXPECT_THAT(r.out, HasSubstr("tcp pose [m, rad]:  [-0.06000, -0.40000, 0.50000"));
+  EXPECT_THAT(r.out, HasSubstr("tcp pose [m, rad]:  [-0.06000, -0.40000, 0.62000"));
 }
 
 TEST(CliArm, MoveReachesThePose) {

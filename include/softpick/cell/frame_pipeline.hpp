@@ -26,6 +26,10 @@ struct FrameResult {
   std::vector<std::string> localisation_errors;///< one per detection not localised (border, geometry)
   std::optional<GraspPlan> plan;               ///< the chosen grasp, if any
   std::vector<PlanRejection> rejections;
+  /// Detections cut by the upstream image border: fruit coming into view.
+  int entering = 0;
+  /// Why the pipeline held back a plan it had (waiting for an entering fruit), "" when it did not.
+  std::string hold;
   double detect_s = 0, localise_s = 0, track_s = 0, plan_s = 0;  ///< compute time per stage [s]
 };
 
@@ -37,7 +41,10 @@ class FramePipeline {
   /// Detects, localises and tracks (no planning).
   FrameResult perceive(const cv::Mat& bgr, double robot_time_s, const Eigen::Isometry3d& T_base_flange);
   /// Chooses a grasp among the pickable tracks, starting at now_s from `from`.
-  void plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from) const;
+  /// On a moving belt, while a fruit is coming into view, the plan is held back
+  /// (result.plan empty, result.hold says why) for up to entering_hold_s from the
+  /// first such frame, as long as the chosen fruit stays pickable after the wait.
+  void plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from);
 
   /// Whether a base-frame point projects inside the frame taken from T_base_flange.
   bool in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange, double margin_px = 10) const;
@@ -60,6 +67,11 @@ class FramePipeline {
   FruitTracker tracker_;
   GraspPlanner planner_;
   int width_px_, height_px_;
+  double entering_hold_s_;
+  Eigen::Vector2d belt_prior_m_s_;
+  std::optional<double> hold_since_s_;  ///< robot time of the first held frame since the last plan
+  /// Whether a border-cut detection lies upstream of the view's centre on a moving belt.
+  bool is_entering(const DetectedFruit& d, const Eigen::Isometry3d& T_base_flange) const;
 };
 
 /// Loads intrinsics and hand–eye named by the config and builds the localiser.

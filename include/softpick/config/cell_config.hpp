@@ -114,6 +114,11 @@ struct PickingConfig {
   double frame_timeout_s = 1.0;      ///< no frame within this → camera fault [s]
   double max_frame_age_s = 0.25;     ///< a frame older than this (robot clock) is stale [s]
   double no_fruit_wait_s = 0.1;      ///< DETECT found nothing pickable: wait this long, then look again [s]
+  /// On a moving belt, a fruit coming into view (cut by the upstream image
+  /// border) is waited for, up to this long, before the arm leaves to pick
+  /// another: the eye-in-hand camera sees nothing while the arm is away, and a
+  /// fruit that crosses the view meanwhile would pass unseen. 0: never wait [s].
+  double entering_hold_s = 1.0;
   double command_timeout_s = 10.0;   ///< one motion must finish within this [s]
   int max_recoveries = 5;            ///< automatic recoveries before FAULT stops the loop
   TrackingConfig tracking;
