@@ -18,25 +18,15 @@
 #include "softpick/cell/frame_report.hpp"
 #include "softpick/core/errors.hpp"
 #include "support/temp_dir.hpp"
+#include "support/text_files.hpp"
 
 namespace softpick {
 namespace {
 
 using testing::TempDir;
 
-std::vector<std::string> read_lines(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::vector<std::string> lines;
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
-}
-
-std::string read_all(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_all;
+using testing::read_lines;
 
 cv::Mat sample_frame() {
   cv::Mat img = cv::imread((testing::source_dir() / "tests/data/sample_belt.png").string(), cv::IMREAD_COLOR);

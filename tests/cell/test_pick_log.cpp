@@ -14,6 +14,7 @@
 #include "softpick/core/errors.hpp"
 #include "softpick/core/pose.hpp"
 #include "support/temp_dir.hpp"
+#include "support/text_files.hpp"
 
 namespace softpick {
 namespace {
@@ -162,12 +163,7 @@ class Parser {
 
 Json parse(const std::string& line) { return Parser(line).parse_document(); }
 
-std::vector<std::string> read_lines(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::vector<std::string> lines;
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
-}
+using testing::read_lines;
 
 GraspPlan sample_plan() {
   GraspPlan p;

@@ -9,6 +9,7 @@
 
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
+#include "support/text_files.hpp"
 
 namespace softpick {
 namespace {
@@ -17,19 +18,8 @@ using testing::run_command;
 using testing::softpick_cli;
 using testing::TempDir;
 
-std::vector<std::string> read_lines(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::vector<std::string> lines;
-  for (std::string line; std::getline(in, line);) lines.push_back(line);
-  return lines;
-}
-
-std::string read_all(const std::filesystem::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_all;
+using testing::read_lines;
 
 TEST(CliDryRun, ReplaysARecordedRunToTheSamePlans) {
   TempDir tmp;

@@ -13,6 +13,7 @@
 
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
+#include "support/text_files.hpp"
 
 namespace softpick {
 namespace {
@@ -21,12 +22,7 @@ using testing::run_command;
 using testing::TempDir;
 using testing::softpick_cli;
 
-std::string read_all(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using testing::read_all;
 
 std::vector<std::filesystem::path> pick_logs(const std::filesystem::path& dir) {
   std::vector<std::filesystem::path> out;
