@@ -33,35 +33,49 @@ FramePipeline::FramePipeline(const CellConfig& config, FruitLocalizer localizer,
       belt_prior_m_s_(config.picking.tracking.belt_velocity_prior_m_s[0],
                       config.picking.tracking.belt_velocity_prior_m_s[1]) {}
 
-bool FramePipeline::is_entering(const DetectedFruit& d, const Eigen::Isometry3d& T_base_flange) const {
-  // The belt's direction: the tracker's estimate once it has one, else the prior.
+std::optional<Eigen::Vector2d> FramePipeline::belt_direction_px(const Eigen::Isometry3d& T_base_flange) const {
+  // The tracker's estimate once it has one, else the prior.
   constexpr double kMovingBelt_m_s = 0.01;
   const Eigen::Vector2d belt = tracker_.belt_velocity().value_or(belt_prior_m_s_);
-  if (belt.norm() < kMovingBelt_m_s) return false;
-  // The belt's direction in the image, at the image centre: fruit come in over
-  // the border it points away from (a fruit cut by a side border is not entering).
-  Eigen::Vector2d along_px;
+  if (belt.norm() < kMovingBelt_m_s) return std::nullopt;
   try {
-    const auto& k = localizer_.camera().intrinsics();
-    const Eigen::Vector2d c_px(0.5 * k.image_width_px, 0.5 * k.image_height_px);
+    const Eigen::Vector2d c_px(0.5 * width_px_, 0.5 * height_px_);
     const Eigen::Vector3d c = localizer_.locate(c_px, T_base_flange);
     const Eigen::Vector2d step = 0.01 * belt.normalized();
     const Eigen::Isometry3d T_camera_base = (T_base_flange * localizer_.T_flange_camera()).inverse();
     const Eigen::Vector3d q = T_camera_base * (c + Eigen::Vector3d(step.x(), step.y(), 0.0));
-    if (q.z() <= 1e-3) return false;
-    along_px = localizer_.camera().project(q) - c_px;
+    if (q.z() <= 1e-3) return std::nullopt;
+    const Eigen::Vector2d along = localizer_.camera().project(q) - c_px;
+    if (!(along.norm() > 0)) return std::nullopt;
+    return along.normalized();
   } catch (const GeometryError&) {
-    return false;
+    return std::nullopt;
   }
-  const double n = along_px.norm();
-  if (!(n > 0)) return false;
+}
+
+namespace {
+
+/// The image borders a bounding box touches (within a small margin).
+struct BorderSides {
+  bool left = false, right = false, top = false, bottom = false;
+  bool any() const { return left || right || top || bottom; }
+};
+
+BorderSides border_sides(const cv::Rect& bbox, int width_px, int height_px) {
   constexpr int kMarginPx = 2;
-  const Eigen::Vector2d u = along_px / n;
-  constexpr double kMostly = 0.5;  // the belt runs within 60° of the image axis
-  return (d.bbox.x <= kMarginPx && u.x() > kMostly) ||
-         (d.bbox.x + d.bbox.width >= width_px_ - kMarginPx && u.x() < -kMostly) ||
-         (d.bbox.y <= kMarginPx && u.y() > kMostly) ||
-         (d.bbox.y + d.bbox.height >= height_px_ - kMarginPx && u.y() < -kMostly);
+  return {bbox.x <= kMarginPx, bbox.x + bbox.width >= width_px - kMarginPx, bbox.y <= kMarginPx,
+          bbox.y + bbox.height >= height_px - kMarginPx};
+}
+
+}  // namespace
+
+bool FramePipeline::is_entering(const DetectedFruit& d, const Eigen::Vector2d& belt_px) const {
+  // Fruit come in over the border the belt's direction points away from; one cut
+  // by a side border is not entering. The belt runs within 60° of that axis.
+  constexpr double kMostly = 0.5;
+  const BorderSides b = border_sides(d.bbox, width_px_, height_px_);
+  return (b.left && belt_px.x() > kMostly) || (b.right && belt_px.x() < -kMostly) ||
+         (b.top && belt_px.y() > kMostly) || (b.bottom && belt_px.y() < -kMostly);
 }
 
 bool FramePipeline::in_view(const Eigen::Vector3d& p_base_m, const Eigen::Isometry3d& T_base_flange,
@@ -88,9 +102,7 @@ Eigen::Vector2d FramePipeline::centre_pixel(const Eigen::Vector2d& silhouette_px
 }
 
 bool FramePipeline::touches_border(const DetectedFruit& d) const {
-  constexpr int kMarginPx = 2;
-  return d.bbox.x <= kMarginPx || d.bbox.y <= kMarginPx || d.bbox.x + d.bbox.width >= width_px_ - kMarginPx ||
-         d.bbox.y + d.bbox.height >= height_px_ - kMarginPx;
+  return border_sides(d.bbox, width_px_, height_px_).any();
 }
 
 FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, const Eigen::Isometry3d& T_base_flange) {
@@ -110,13 +122,15 @@ FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, con
   std::vector<std::size_t> detection_of;  // observation → detection index
   r.observations.resize(r.detections.size());
   r.track_ids.assign(r.detections.size(), 0);
+  std::optional<std::optional<Eigen::Vector2d>> belt_px;  // computed once, at the first border-cut detection
   for (std::size_t i = 0; i < r.detections.size(); ++i) {
     const DetectedFruit& d = r.detections[i];
     // A fruit cut by the image border has its centroid pulled inside and looks
     // small: it is not an observation of the fruit's centre. It is seen whole a
     // frame or two later (or was, a frame or two before).
     if (touches_border(d)) {
-      const bool entering = is_entering(d, T_base_flange);
+      if (!belt_px) belt_px = belt_direction_px(T_base_flange);
+      const bool entering = *belt_px && is_entering(d, **belt_px);
       r.entering += entering;
       r.localisation_errors.push_back(fmt::format("fruit at ({:.0f}, {:.0f}) px touches the image border{}: not used",
                                                   d.u_px, d.v_px, entering ? " (coming into view)" : ""));
@@ -166,27 +180,29 @@ FrameResult FramePipeline::perceive(const cv::Mat& bgr, double robot_time_s, con
   return r;
 }
 
+bool FramePipeline::hold_for_entering(FrameResult& result, double now_s, const Eigen::Isometry3d& from) {
+  if (!result.plan || !result.plan->moving || result.entering == 0 || entering_hold_s_ <= 0) return false;
+  if (!hold_since_s_) hold_since_s_ = now_s;
+  const double left_s = *hold_since_s_ + entering_hold_s_ - now_s;
+  if (left_s <= 0) return false;
+  // Wait only while the chosen fruit would still be picked after the wait.
+  const auto later = planner_.choose(tracker_.pickable(now_s + left_s), now_s + left_s, from, nullptr);
+  if (!later || later->track_id != result.plan->track_id) return false;
+  result.hold = fmt::format("{} fruit coming into view: fruit {} waits (up to {:.2f} s more)", result.entering,
+                            result.plan->track_id, left_s);
+  return true;
+}
+
 void FramePipeline::plan(FrameResult& result, double now_s, const Eigen::Isometry3d& from) {
   const auto t0 = Clock::now();
   result.rejections.clear();
   result.hold.clear();
   result.plan = planner_.choose(tracker_.pickable(now_s), now_s, from, &result.rejections);
-  if (result.plan && result.plan->moving && result.entering > 0 && entering_hold_s_ > 0) {
-    if (!hold_since_s_) hold_since_s_ = now_s;
-    const double left_s = *hold_since_s_ + entering_hold_s_ - now_s;
-    if (left_s > 0) {
-      // Wait only while the chosen fruit would still be picked after the wait.
-      const auto later = planner_.choose(tracker_.pickable(now_s + left_s), now_s + left_s, from, nullptr);
-      if (later && later->track_id == result.plan->track_id) {
-        result.hold = fmt::format("{} fruit coming into view: fruit {} waits (up to {:.2f} s more)", result.entering,
-                                  result.plan->track_id, left_s);
-        result.plan.reset();
-        result.plan_s = seconds_since(t0);
-        return;
-      }
-    }
+  if (hold_for_entering(result, now_s, from)) {
+    result.plan.reset();
+  } else if (result.plan || result.entering == 0) {
+    hold_since_s_.reset();  // the arm leaves, or nothing is coming in: the next hold starts afresh
   }
-  if (result.plan || result.entering == 0) hold_since_s_.reset();
   result.plan_s = seconds_since(t0);
 }
 

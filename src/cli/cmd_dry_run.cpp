@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "cli/commands.hpp"
+#include "cli/png_option.hpp"
 #include "softpick/cell/dry_run.hpp"
 #include "softpick/core/errors.hpp"
 
@@ -23,7 +24,7 @@ struct DryRunCliOptions {
   std::string out;
   std::string pose;
   bool no_annotate = false;
-  std::string annotated_png = "compact";
+  PngEncoding annotated_png = PngEncoding::Compact;
   bool quiet = false;
 };
 
@@ -80,7 +81,7 @@ int dry_run_main(const DryRunCliOptions& o) {
   options.source = source;
   options.out_dir = o.out.empty() ? default_out_dir(source) : std::filesystem::path(o.out);
   options.annotate = !o.no_annotate;
-  options.annotated_png = parse_png_encoding(o.annotated_png, "--annotated-png");
+  options.annotated_png = o.annotated_png;
   if (!o.pose.empty()) options.pose = parse_ur_pose(o.pose);
   DryRun dry_run(std::move(resolved.config), options);
   ProgressBar bar(!o.quiet && isatty(STDERR_FILENO) == 1);
@@ -107,10 +108,9 @@ CommandRunner register_dry_run(CLI::App& app) {
   cmd->add_option("--pose", o->pose, "Flange pose x,y,z,rx,ry,rz [m, rad] for frames without one "
                                      "(default the config's look_pose)");
   cmd->add_flag("--no-annotate", o->no_annotate, "Do not write annotated frames");
-  cmd->add_option("--annotated-png", o->annotated_png,
-                  "How annotated frames are written: compact (default, about half the size of stored) or "
-                  "stored (raw pixels, fastest to write)")
-      ->check(CLI::IsMember({"stored", "compact"}));
+  add_png_encoding_option(cmd, "--annotated-png", o->annotated_png,
+                          "How annotated frames are written: compact is about half the size, stored (raw "
+                          "pixels) the fastest to write");
   cmd->add_flag("--quiet", o->quiet, "No progress bar or summary (warnings only)");
   return [o] { return dry_run_main(*o); };
 }

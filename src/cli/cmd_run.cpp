@@ -14,6 +14,7 @@
 #include <optional>
 
 #include "cli/commands.hpp"
+#include "cli/png_option.hpp"
 #include "softpick/camera/session_recorder.hpp"
 #include "softpick/cell/hardware.hpp"
 #include "softpick/cell/picking_cell.hpp"
@@ -32,7 +33,7 @@ struct RunOptions {
   std::string report;
   std::string score_out;
   std::string record;
-  std::string record_png = "stored";
+  PngEncoding record_png = PngEncoding::Stored;
   std::string log_dir = "logs";
   std::string scene;
   std::optional<std::uint32_t> seed;
@@ -171,7 +172,7 @@ int run_loop(const RunOptions& o) {
     SessionRecorderOptions ro;
     ro.config_file = config.file;
     ro.copy_files = {config.camera.intrinsics_file, config.camera.hand_eye_file};
-    ro.png = parse_png_encoding(o.record_png, "--record-png");
+    ro.png = o.record_png;
     recorder = std::make_unique<SessionRecorder>(o.record, ro);
   }
   StatusLine status;
@@ -240,10 +241,9 @@ CommandRunner register_run(CLI::App& app) {
   cmd->add_option("--report", o->report, "Write the run report (JSON) here");
   cmd->add_option("--score-out", o->score_out, "Simulated cell only: write its ground-truth score (every fruit's fate) here");
   cmd->add_option("--record", o->record, "Record the session (frames + poses) into this new folder");
-  cmd->add_option("--record-png", o->record_png,
-                  "How recorded frames are written: stored (raw pixels, 0.9 MB per 640x480 frame, fastest to "
-                  "replay; default) or compact (about half the size, ~5 ms per frame to decode)")
-      ->check(CLI::IsMember({"stored", "compact"}));
+  add_png_encoding_option(cmd, "--record-png", o->record_png,
+                          "How recorded frames are written: stored keeps the raw pixels (0.9 MB per 640x480 "
+                          "frame, fastest to replay), compact is about half the size (~5 ms per frame to decode)");
   cmd->add_option("--log-dir", o->log_dir, "Folder for softpick.log (rotating) and the pick log (default logs)");
   cmd->add_option("--scene", o->scene, "Simulated cell only: run this scene instead of the config's");
   cmd->add_option("--seed", o->seed, "Simulated cell only: seed of the world");

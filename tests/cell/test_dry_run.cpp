@@ -17,6 +17,7 @@
 #include "softpick/camera/session_recorder.hpp"
 #include "softpick/cell/frame_report.hpp"
 #include "softpick/core/errors.hpp"
+#include "support/sample_frames.hpp"
 #include "support/temp_dir.hpp"
 #include "support/text_files.hpp"
 
@@ -28,11 +29,7 @@ using testing::TempDir;
 using testing::read_all;
 using testing::read_lines;
 
-cv::Mat sample_frame() {
-  cv::Mat img = cv::imread((testing::source_dir() / "tests/data/sample_belt.png").string(), cv::IMREAD_COLOR);
-  EXPECT_FALSE(img.empty());
-  return img;
-}
+cv::Mat sample_frame() { return testing::sample_belt_frame(); }
 
 CellConfig default_config() { return load_cell_config(testing::source_path("config/sim.yaml")); }
 
@@ -93,13 +90,10 @@ TEST(DryRun, ReplayOfALiveSimSessionGivesTheSamePlansBitForBit) {
 
 TEST(DryRun, BadFramesAreReportedByNameAndSkipped) {
   TempDir tmp;
-  const auto dir = tmp / "frames";
-  std::filesystem::create_directories(dir);
+  const auto dir = testing::sample_frames(tmp, {"a_good", "c_good", "g_good"});
   const cv::Mat good = sample_frame();
-  ASSERT_TRUE(cv::imwrite((dir / "a_good.png").string(), good));
   // A PNG signature followed by garbage: recognised as PNG, cannot be decoded.
   tmp.write("frames/b_corrupt.png", std::string("\x89PNG\r\n\x1a\n", 8) + std::string(500, 'x'));
-  ASSERT_TRUE(cv::imwrite((dir / "c_good.png").string(), good));
   tmp.write("frames/d_empty.png", "");
   cv::Mat small;
   cv::resize(good, small, cv::Size(320, 240));
@@ -107,7 +101,6 @@ TEST(DryRun, BadFramesAreReportedByNameAndSkipped) {
   // A truncated file: the first 40 % of a valid PNG.
   const std::string full = read_all(dir / "a_good.png");
   tmp.write("frames/f_truncated.png", full.substr(0, full.size() * 2 / 5));
-  ASSERT_TRUE(cv::imwrite((dir / "g_good.png").string(), good));
 
   DryRunOptions o;
   o.source = dir;
@@ -137,11 +130,8 @@ TEST(DryRun, BadFramesAreReportedByNameAndSkipped) {
 
 TEST(DryRun, PlainImagesAreLocalisedFromTheGivenPose) {
   TempDir tmp;
-  const auto dir = tmp / "frames";
-  std::filesystem::create_directories(dir);
+  const auto dir = testing::sample_frames(tmp, {"0", "1"});
   const cv::Mat good = sample_frame();
-  ASSERT_TRUE(cv::imwrite((dir / "0.png").string(), good));
-  ASSERT_TRUE(cv::imwrite((dir / "1.png").string(), good));
   const UrPose pose{0.05, -0.42, 0.47, 3.1, 0.05, 0.0};
 
   DryRunOptions o;

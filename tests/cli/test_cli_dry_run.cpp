@@ -9,6 +9,7 @@
 
 #include "support/run_command.hpp"
 #include "support/temp_dir.hpp"
+#include "support/sample_frames.hpp"
 #include "support/text_files.hpp"
 
 namespace softpick {
@@ -50,15 +51,7 @@ TEST(CliDryRun, ReplaysARecordedRunToTheSamePlans) {
   EXPECT_NE(summary.find("\"planned_picks\":" + std::to_string(plans)), std::string::npos) << summary;
 }
 
-/// tmp/frames/NAME.png for each name: the sample belt image. Returns the folder.
-std::filesystem::path sample_frames(const TempDir& tmp, std::initializer_list<const char*> names) {
-  const auto dir = tmp / "frames";
-  std::filesystem::create_directories(dir);
-  const cv::Mat good = cv::imread((testing::source_dir() / "tests/data/sample_belt.png").string(), cv::IMREAD_COLOR);
-  EXPECT_FALSE(good.empty());
-  for (const char* n : names) EXPECT_TRUE(cv::imwrite((dir / (std::string(n) + ".png")).string(), good));
-  return dir;
-}
+using testing::sample_frames;
 
 TEST(CliDryRun, NamesBadFramesAndGoesOn) {
   TempDir tmp;

@@ -70,8 +70,13 @@ class FramePipeline {
   double entering_hold_s_;
   Eigen::Vector2d belt_prior_m_s_;
   std::optional<double> hold_since_s_;  ///< robot time of the first held frame since the last plan
-  /// Whether a border-cut detection lies upstream of the view's centre on a moving belt.
-  bool is_entering(const DetectedFruit& d, const Eigen::Isometry3d& T_base_flange) const;
+  /// The belt's direction of travel in the image at its centre, seen from
+  /// T_base_flange (unit, px); nullopt on a still belt or when it cannot be projected.
+  std::optional<Eigen::Vector2d> belt_direction_px(const Eigen::Isometry3d& T_base_flange) const;
+  /// Whether a border-cut detection is cut by the border the belt brings fruit in over.
+  bool is_entering(const DetectedFruit& d, const Eigen::Vector2d& belt_px) const;
+  /// Whether the chosen plan should wait for a fruit coming into view (sets result.hold).
+  bool hold_for_entering(FrameResult& result, double now_s, const Eigen::Isometry3d& from);
 };
 
 /// Loads intrinsics and hand–eye named by the config and builds the localiser.
