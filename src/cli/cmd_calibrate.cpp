@@ -38,6 +38,39 @@ CheckerboardSpec parse_board(const std::string& text, double square_mm) {
   return spec;
 }
 
+// File names in natural order: digit runs compare as numbers, so image2.png comes
+// before image10.png. Images are matched to the pose file's lines in this order; a
+// plain string sort pairs image10 with the third pose and every later image with
+// the wrong pose once a set reaches ten views.
+bool natural_less(const std::string& a, const std::string& b) {
+  std::size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    const bool da = std::isdigit(static_cast<unsigned char>(a[i])) != 0;
+    const bool db = std::isdigit(static_cast<unsigned char>(b[j])) != 0;
+    if (da && db) {
+      std::size_t ie = i, je = j;
+      while (ie < a.size() && std::isdigit(static_cast<unsigned char>(a[ie]))) ++ie;
+      while (je < b.size() && std::isdigit(static_cast<unsigned char>(b[je]))) ++je;
+      // Compare the runs as numbers without overflow: strip leading zeros, then
+      // the longer run is larger, then lexicographically.
+      std::size_t is = i, js = j;
+      while (is + 1 < ie && a[is] == '0') ++is;
+      while (js + 1 < je && b[js] == '0') ++js;
+      const std::string_view na(a.data() + is, ie - is), nb(b.data() + js, je - js);
+      if (na.size() != nb.size()) return na.size() < nb.size();
+      if (na != nb) return na < nb;
+      if (ie - i != je - j) return ie - i < je - j;  // "01" after "1": fewer leading zeros first
+      i = ie;
+      j = je;
+    } else {
+      if (a[i] != b[j]) return a[i] < b[j];
+      ++i;
+      ++j;
+    }
+  }
+  return a.size() - i < b.size() - j;
+}
+
 std::vector<fs::path> list_images(const std::string& dir, const std::string& option) {
   std::error_code ec;
   if (!fs::exists(dir, ec)) throw InputError(fmt::format("{} '{}': no such folder", option, dir));
@@ -52,7 +85,7 @@ std::vector<fs::path> list_images(const std::string& dir, const std::string& opt
   }
   if (files.empty()) throw InputError(fmt::format("{} '{}': no images (png, jpg, bmp, tif) in the folder", option, dir));
   std::sort(files.begin(), files.end(), [](const fs::path& a, const fs::path& b) {
-    return a.filename().string() < b.filename().string();
+    return natural_less(a.filename().string(), b.filename().string());
   });
   return files;
 }
@@ -105,32 +138,43 @@ void print_intrinsics(const IntrinsicsCalibrationResult& r) {
 
 void print_hand_eye(const HandEyeResult& r) {
   const auto& c = r.calibration;
-  const UrPose x = ur_pose_from_isometry(c.T_flange_camera);
-  std::cout << "hand-eye (T_flange_camera):\n"
-            << fmt::format("  translation [{:.5f}, {:.5f}, {:.5f}] m   rotation vector [{:.5f}, {:.5f}, {:.5f}] rad\n", x[0],
-                           x[1], x[2], x[3], x[4], x[5])
+  const auto pose_text = [](const Eigen::Isometry3d& T) {
+    const UrPose x = ur_pose_from_isometry(T);
+    return fmt::format("translation [{:.5f}, {:.5f}, {:.5f}] m   rotation vector [{:.5f}, {:.5f}, {:.5f}] rad", x[0],
+                       x[1], x[2], x[3], x[4], x[5]);
+  };
+  std::cout << "hand-eye (T_flange_camera):\n  " << pose_text(c.T_flange_camera) << "\n"
             << fmt::format("  method {} ({}), {} poses, consistency residual {:.3f} mm / {:.4f}°, reprojection rms {:.4f} px\n",
                            c.method, c.refined ? "closed form refined by reprojection" : "closed form", c.poses_used,
                            c.residual_mm, c.residual_deg, r.reprojection_rms_px)
-            << fmt::format("  motions used {}/{}, distinct rotation axes {}, largest rotation {:.1f}°\n",
+            << fmt::format("  motions used {}/{}, distinct rotation axes {}, largest rotation {:.1f}°, corner noise {:.3f} px\n",
                            r.quality.motion_pairs_used, r.quality.motion_pairs_total, r.quality.distinct_rotation_axes,
-                           r.quality.max_relative_rotation_deg);
-  if (c.refined) {
-    const UrPose cf = ur_pose_from_isometry(r.closed_form_T_flange_camera);
-    const double moved_mm = 1e3 * (r.closed_form_T_flange_camera.translation() - c.T_flange_camera.translation()).norm();
-    const double moved_deg =
-        Eigen::AngleAxisd(r.closed_form_T_flange_camera.linear().transpose() * c.T_flange_camera.linear()).angle() *
-        180.0 / M_PI;
-    std::cout << fmt::format("  closed form ({}): translation [{:.5f}, {:.5f}, {:.5f}] m   rotation vector [{:.5f}, "
-                             "{:.5f}, {:.5f}] rad, reprojection rms {:.4f} px; the refinement moved it {:.3f} mm / "
-                             "{:.4f}°\n",
-                             c.method, cf[0], cf[1], cf[2], cf[3], cf[4], cf[5], r.closed_form_reprojection_rms_px,
-                             moved_mm, moved_deg);
+                           r.quality.max_relative_rotation_deg, r.quality.corner_noise_px);
+  for (const auto& o : r.outliers)
+    std::cout << fmt::format("  left out: {} (board pose off by {:.2f} mm / {:.3f}° from the others)\n", o.name,
+                             o.translation_mm, o.rotation_deg);
+  if (r.refinement_tried) {
+    const auto moved = [&](const Eigen::Isometry3d& T) {
+      return fmt::format("{:.3f} mm / {:.4f}°",
+                         1e3 * (r.closed_form_T_flange_camera.translation() - T.translation()).norm(),
+                         Eigen::AngleAxisd(r.closed_form_T_flange_camera.linear().transpose() * T.linear()).angle() *
+                             180.0 / M_PI);
+    };
+    std::cout << fmt::format("  closed form ({}): {}\n      reprojection rms {:.4f} px, held-out prediction {:.4f} px\n",
+                             c.method, pose_text(r.closed_form_T_flange_camera), r.closed_form_reprojection_rms_px,
+                             r.held_out_closed_form_px)
+              << fmt::format("  refined:          {}\n      reprojection rms {:.4f} px, held-out prediction {:.4f} px, "
+                             "moved {} from the closed form\n",
+                             pose_text(r.refined_T_flange_camera), r.refined_reprojection_rms_px, r.held_out_refined_px,
+                             moved(r.refined_T_flange_camera))
+              << "  " << r.refinement_decision << "\n";
   }
-  std::cout << "  the methods' closed forms, for comparison:\n";
+  std::cout << "  the methods' closed forms, for comparison (held-out: corner prediction error of views left out of "
+               "the fit):\n";
   for (const auto& m : r.methods)
-    std::cout << (m.ok ? fmt::format("  {:<10} rms {:.4f} px, disagrees by ≤ {:.3f} mm / {:.4f}°\n", to_string(m.method),
-                                     m.reprojection_rms_px, m.max_disagreement_mm, m.max_disagreement_deg)
+    std::cout << (m.ok ? fmt::format("  {:<10} rms {:.4f} px, held-out {:.4f} px, disagrees by ≤ {:.3f} mm / {:.4f}°\n",
+                                     to_string(m.method), m.reprojection_rms_px, m.held_out_rms_px,
+                                     m.max_disagreement_mm, m.max_disagreement_deg)
                        : fmt::format("  {:<10} failed: {}\n", to_string(m.method), m.error));
   for (const auto& w : r.warnings) std::cout << "  warning: " << w << "\n";
 }
@@ -184,6 +228,8 @@ int run_calibrate_handeye(const CalibrateOptions& o) {
   HandEyeOptions options;
   options.method = parse_hand_eye_method(o.method);
   options.refine = o.refine;
+  options.robot_accuracy_mm = o.robot_accuracy_mm;
+  options.robot_accuracy_deg = o.robot_accuracy_deg;
   const auto files = list_images(o.images, "--images");
   const PoseFile poses = load_pose_file(o.poses);
   if (poses.T_base_flange.size() != files.size())
@@ -265,7 +311,23 @@ CommandRunner register_calibrate(CLI::App& app) {
     c->add_option("--board", o->board, "Checkerboard inner corners COLSxROWS (default 11x8)");
     c->add_option("--square-mm", o->square_mm, "Side of one square [mm] (default 9.55)")->check(CLI::PositiveNumber);
   };
-  auto cell_options = [o](CLI::App* c) {
+  auto hand_eye_options = [o](CLI::App* c) {
+    c->add_option("--method", o->method, "Hand-eye method whose result is saved (default tsai); the others are "
+                                         "printed for comparison, each with its held-out prediction error")
+        ->check(CLI::IsMember({"tsai", "park", "horaud", "andreff", "daniilidis"}));
+    c->add_flag("--refine", o->refine,
+                "Try refining the method's closed form by reprojection through the kinematic chain, with the arm's "
+                "pose error in the model; kept only when it predicts held-out views better (both results are "
+                "printed; the file records which was kept)");
+    c->add_option("--robot-accuracy-mm", o->robot_accuracy_mm,
+                  "The arm's absolute position accuracy per axis, the refinement's prior (default 0.5; 0: exact "
+                  "poses)")
+        ->check(CLI::NonNegativeNumber);
+    c->add_option("--robot-accuracy-deg", o->robot_accuracy_deg,
+                  "The arm's absolute rotation accuracy per axis (default 0.05)")
+        ->check(CLI::NonNegativeNumber);
+  };
+  auto cell_options = [o, hand_eye_options](CLI::App* c) {
     c->add_option("-c,--config", o->config, "Cell config (default: config/sim.yaml)");
     c->add_option("--scene", o->scene,
                   "Simulated cell only: scene to run (default: scenes/calibration.yaml in the config's folder)");
@@ -282,9 +344,7 @@ CommandRunner register_calibrate(CLI::App& app) {
     c->add_option("--settle-s", o->settle_s, "Wait after each move before grabbing [s] (default 0.2)")
         ->check(CLI::NonNegativeNumber);
     c->add_option("--save-views", o->save_views, "Also save the captured images and their poses.txt in this folder");
-    c->add_option("--method", o->method, "Hand-eye method whose result is saved (default tsai)")
-        ->check(CLI::IsMember({"tsai", "park", "horaud", "andreff", "daniilidis"}));
-    c->add_flag("--refine", o->refine, "Refine the hand-eye closed form by reprojection");
+    hand_eye_options(c);
   };
   board_options(cmd);
   cell_options(cmd);
@@ -301,22 +361,17 @@ CommandRunner register_calibrate(CLI::App& app) {
 
   CLI::App* intr = cmd->add_subcommand("intrinsics", "Intrinsics from a folder of images");
   board_options(intr);
-  intr->add_option("--images", o->images, "Folder of images (sorted by file name)")->required();
+  intr->add_option("--images", o->images, "Folder of images (natural file-name order)")->required();
   intr->add_option("--out", o->out, "Intrinsics file to write (OpenCV YAML)")->required();
   intr->add_option("--report", o->report, "Also write the report image (PNG)");
 
   CLI::App* he = cmd->add_subcommand("handeye", "Hand-eye from images and the flange poses they were taken at");
   board_options(he);
-  he->add_option("--images", o->images, "Folder of images (sorted by file name, matched to the pose file's lines)")
+  he->add_option("--images", o->images, "Folder of images (in natural file-name order, view2 before view10, matched to the pose file's lines)")
       ->required();
   he->add_option("--poses", o->poses, "Pose file (header '# units: m' and '# rotation: axis-angle|matrix4x4')")->required();
   he->add_option("--intrinsics", o->intrinsics, "Intrinsics file of the camera")->required();
-  he->add_option("--method", o->method, "Hand-eye method whose result is saved (default tsai); the others are "
-                                        "printed for comparison")
-      ->check(CLI::IsMember({"tsai", "park", "horaud", "andreff", "daniilidis"}));
-  he->add_flag("--refine", o->refine,
-               "Refine the method's closed form by reprojection through the kinematic chain (both results are "
-               "printed; the file records it)");
+  hand_eye_options(he);
   he->add_option("--out", o->out, "Hand-eye file to write (OpenCV YAML)")->required();
 
   CLI::App* st = cmd->add_subcommand("stereo", "Stereo pair from two folders of simultaneous images");

@@ -226,6 +226,8 @@ class CellCalibration {
     HandEyeOptions ho;
     ho.method = parse_hand_eye_method(o_.method);
     ho.refine = o_.refine;
+    ho.robot_accuracy_mm = o_.robot_accuracy_mm;
+    ho.robot_accuracy_deg = o_.robot_accuracy_deg;
     out.hand_eye = calibrate_hand_eye(he, out.intrinsics.intrinsics, spec_, ho);
     progress(2, 3, "report");
     progress(3, 3, "done");

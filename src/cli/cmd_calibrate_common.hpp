@@ -21,7 +21,9 @@ struct CalibrateOptions {
   std::string report;  // PNG
   // offline modes
   std::string images, poses, intrinsics, method = "tsai", left, right;
-  bool refine = false;  // hand-eye: refine the method's closed form by reprojection
+  bool refine = false;  // hand-eye: try the reprojection refinement (kept when it predicts held-out views better)
+  double robot_accuracy_mm = 0.5;   // hand-eye: the arm's absolute accuracy, the refinement's prior
+  double robot_accuracy_deg = 0.05;
   // cell modes (auto, wizard)
   std::string config, scene, target = "0,-0.40,0", out_intrinsics, out_handeye;
   int views = 15;
@@ -39,7 +41,7 @@ struct CalibrateOptions {
 /// "COLSxROWS" inner corners + square side → validated spec; InputError naming the text.
 CheckerboardSpec parse_board(const std::string& text, double square_mm);
 
-/// Image files (png, jpg, jpeg, bmp, tif, tiff) of a folder in sorted file-name
+/// Image files (png, jpg, jpeg, bmp, tif, tiff) of a folder in natural file-name
 /// order. InputError naming the folder when it is missing, not a folder or holds no image.
 std::vector<std::filesystem::path> list_images(const std::string& dir, const std::string& option);
 

@@ -113,6 +113,85 @@ double rotation_error_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b
   return rotation_angle_between_rad(a.linear(), b.linear()) / kDeg;
 }
 
+// The arm's reported flange poses with its absolute error: each axis off by up to
+// ±translation_mm and the rotation by up to ±rotation_deg about each axis
+// (uniform); views `bad` get a gross error instead (a pose recorded while moving).
+struct RobotError {
+  double translation_mm = 0, rotation_deg = 0;
+  std::vector<std::size_t> bad;
+  double bad_mm = 5.0, bad_deg = 1.0;
+};
+void perturb_flange_poses(std::vector<HandEyeView>& views, const RobotError& e, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> U(-1, 1);
+  for (std::size_t i = 0; i < views.size(); ++i) {
+    const bool bad = std::find(e.bad.begin(), e.bad.end(), i) != e.bad.end();
+    const double t_mm = bad ? e.bad_mm / std::sqrt(3.0) : e.translation_mm;
+    const double r_deg = bad ? e.bad_deg / std::sqrt(3.0) : e.rotation_deg;
+    Eigen::Isometry3d D = Eigen::Isometry3d::Identity();
+    const Eigen::Vector3d sign(U(rng), U(rng), U(rng));
+    D.translation() = 1e-3 * t_mm * (bad ? sign.cwiseSign() : sign);
+    const Eigen::Vector3d rsign(U(rng), U(rng), U(rng));
+    D.linear() = matrix_from_rotation_vector(r_deg * kDeg * (bad ? rsign.cwiseSign() : rsign));
+    views[i].T_base_flange = views[i].T_base_flange * D;
+  }
+}
+
+// Issue 17's case: an arm with its real absolute error (±0.5 mm, ±0.05° per pose)
+// and two views whose pose was recorded wrong (5 mm, 1°). The two are found and
+// left out; the refinement does not predict held-out views better than the closed
+// form here, so it is rejected, and the result is within 1 mm and 0.2°. Five seeds.
+TEST(HandEyeSelection, NoisyArmAndBadViewsResultWithinAMillimetreAndTwoTenthsOfADegree) {
+  for (unsigned seed = 1; seed <= 5; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    auto views = make_views(random_specs(15, 100 + seed), 0.2, 200 + seed);
+    perturb_flange_poses(views, {0.5, 0.05, {3, 9}}, 300 + seed);
+    HandEyeOptions o;
+    o.refine = true;
+    const auto r = calibrate_hand_eye(views, camera_intrinsics(), {}, o);
+    EXPECT_LT(translation_error_mm(r.calibration.T_flange_camera, true_flange_camera()), 1.0);
+    EXPECT_LT(rotation_error_deg(r.calibration.T_flange_camera, true_flange_camera()), 0.2);
+    ASSERT_EQ(r.outliers.size(), 2u);
+    EXPECT_EQ(r.outliers[0].name, "pose_3");
+    EXPECT_EQ(r.outliers[1].name, "pose_9");
+    EXPECT_EQ(r.calibration.poses_used, 13);
+    EXPECT_THAT(r.warnings, ::testing::Contains(HasSubstr("view 'pose_3' left out")));
+    EXPECT_TRUE(r.refinement_tried);
+    EXPECT_FALSE(r.refinement_kept) << r.refinement_decision;
+    EXPECT_FALSE(r.calibration.refined);
+    EXPECT_THAT(r.refinement_decision, HasSubstr("refinement rejected, closed form kept"));
+    EXPECT_TRUE(r.calibration.T_flange_camera.isApprox(r.closed_form_T_flange_camera, 1e-12));
+    EXPECT_GT(r.held_out_refined_px, 0.95 * r.held_out_closed_form_px);
+    for (const auto& m : r.methods) EXPECT_GT(m.held_out_rms_px, 0) << to_string(m.method);
+  }
+}
+
+// The other side: a precise arm (as stated by the user) and noisy corners (0.8 px,
+// a small far board). Here the closed form carries the board-pose noise, the
+// refinement averages it out, predicts held-out views better, and is kept.
+TEST(HandEyeSelection, PreciseArmAndNoisyCornersTheRefinementIsKept) {
+  for (unsigned seed = 1; seed <= 4; ++seed) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    auto views = make_views(random_specs(15, 100 + seed), 0.8, 200 + seed);
+    perturb_flange_poses(views, {0.02, 0.002, {}}, 300 + seed);
+    HandEyeOptions o;
+    o.refine = true;
+    o.robot_accuracy_mm = 0.03;  // UR5e's repeatability, for an arm calibrated in absolute terms
+    o.robot_accuracy_deg = 0.003;
+    const auto r = calibrate_hand_eye(views, camera_intrinsics(), {}, o);
+    EXPECT_TRUE(r.refinement_kept) << r.refinement_decision;
+    EXPECT_TRUE(r.calibration.refined);
+    EXPECT_THAT(r.refinement_decision, HasSubstr("refinement kept"));
+    EXPECT_LT(r.held_out_refined_px, 0.95 * r.held_out_closed_form_px);
+    EXPECT_TRUE(r.calibration.T_flange_camera.isApprox(r.refined_T_flange_camera, 1e-12));
+    const double closed_deg = rotation_error_deg(r.closed_form_T_flange_camera, true_flange_camera());
+    const double chosen_deg = rotation_error_deg(r.calibration.T_flange_camera, true_flange_camera());
+    EXPECT_LT(chosen_deg, closed_deg);
+    EXPECT_LT(translation_error_mm(r.calibration.T_flange_camera, true_flange_camera()), 0.5);
+    EXPECT_LT(chosen_deg, 0.1);
+  }
+}
+
 TEST(HandEyeCalibration, EveryMethodAfterRefinementWithinHalfMillimetreAndTenthDegree) {
   const auto views = make_views(random_specs(15, 21), 0.2, 22);
   for (HandEyeMethod m : {HandEyeMethod::tsai, HandEyeMethod::park, HandEyeMethod::horaud, HandEyeMethod::andreff,
@@ -120,6 +199,7 @@ TEST(HandEyeCalibration, EveryMethodAfterRefinementWithinHalfMillimetreAndTenthD
     HandEyeOptions o;
     o.method = m;
     o.refine = true;
+    o.robot_accuracy_mm = o.robot_accuracy_deg = 0;  // the synthetic arm's poses are exact
     const auto r = calibrate_hand_eye(views, camera_intrinsics(), {}, o);
     SCOPED_TRACE(to_string(m));
     EXPECT_EQ(r.winner, m);

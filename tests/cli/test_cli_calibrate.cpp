@@ -58,7 +58,8 @@ void expect_hand_eye_near_truth(const HandEyeCalibration& c, double mm = 0.5, do
 // flange poses into dir/poses.txt. `flange_offset` moves every flange (for a
 // second, stereo camera).
 void render_views(const fs::path& images, const fs::path& pose_file, int count,
-                  const Eigen::Isometry3d& camera_offset = Eigen::Isometry3d::Identity()) {
+                  const Eigen::Isometry3d& camera_offset = Eigen::Isometry3d::Identity(),
+                  const char* name_format = "view_%02d.png") {
   const sim::Scene scene = sim::load_scene(scene_file());
   sim::World world(scene);
   sim::Renderer renderer(scene, 7);
@@ -76,7 +77,7 @@ void render_views(const fs::path& images, const fs::path& pose_file, int count,
     const Eigen::Isometry3d flange = poses[static_cast<std::size_t>(i)].T_base_flange * X * camera_offset * X.inverse();
     const cv::Mat img = renderer.render(world, flange, 0.0, static_cast<std::uint64_t>(i));
     char name[32];
-    std::snprintf(name, sizeof name, "view_%02d.png", i);
+    std::snprintf(name, sizeof name, name_format, i);
     ASSERT_TRUE(cv::imwrite((images / name).string(), img));
     const UrPose u = ur_pose_from_isometry(flange);
     char line[256];
@@ -114,6 +115,28 @@ TEST(CliCalibrate, IntrinsicsAndHandEyeFromRenderedViewsMatchTheTruth) {
   expect_hand_eye_near_truth(he);
   EXPECT_GE(he.poses_used, 12);
   EXPECT_GT(he.residual_mm, 0);
+}
+
+// Images named view0 … view11 (no zero padding, as many cameras' tools save them)
+// are matched to the pose file's lines in natural order: a plain string sort would
+// pair view10 with the third pose. The refinement is tried, and the output says
+// what was kept and why.
+TEST(CliCalibrate, HandEyeMatchesUnpaddedImageNamesToPosesInNaturalOrderAndReportsTheRefinement) {
+  TempDir dir;
+  render_views(dir / "images", dir / "poses.txt", 12, Eigen::Isometry3d::Identity(), "view%d.png");
+  auto r = run_command({softpick_cli(), "calibrate", "handeye", "--images", (dir / "images").string(), "--poses",
+                        (dir / "poses.txt").string(), "--intrinsics",
+                        (source_dir() / "calib/sim_intrinsics.yaml").string(), "--refine", "--robot-accuracy-mm",
+                        "0.05", "--robot-accuracy-deg", "0.005", "--out", (dir / "he.yaml").string()},
+                       120);
+  ASSERT_EQ(r.exit_code, 0) << r.out << r.err;
+  EXPECT_LT(r.out.find("view2.png"), r.out.find("view10.png")) << r.out;
+  EXPECT_THAT(r.out, HasSubstr("held-out prediction"));
+  EXPECT_THAT(r.out, ::testing::ContainsRegex("refinement (kept|rejected)"));
+  const HandEyeCalibration he = load_hand_eye(dir / "he.yaml");
+  expect_hand_eye_near_truth(he);
+  EXPECT_EQ(he.poses_used, 12);
+  EXPECT_EQ(he.method, "tsai");
 }
 
 TEST(CliCalibrate, StereoFromTwoRenderedCameras) {

@@ -1,8 +1,11 @@
 #pragma once
 // Eye-in-hand calibration: T_flange_camera from N robot flange poses and images of
 // a fixed checkerboard. Target pose per image by PnP with the calibrated
-// intrinsics, then AX = XB on motion pairs, then a joint refinement of the
-// reprojection error of every corner over every view.
+// intrinsics, then AX = XB on motion pairs (the method asked for, the others for
+// comparison), views that disagree with the rest left out, every method's
+// cross-validated prediction error, and on request a joint reprojection
+// refinement with the robot's pose error in the model, kept only when it predicts
+// held-out views better than the closed form.
 //
 // OpenCV 4.6 (Debian's) Tsai, Horaud and Daniilidis return wrong answers when a
 // consecutive motion has a relative rotation near 0° or near 180° (opencv issue
@@ -43,10 +46,23 @@ struct HandEyeOptions {
   HandEyeMethod method = HandEyeMethod::tsai;
   double min_pair_rotation_deg = 5.0;    ///< motion pairs rotating less carry no rotation information
   double max_pair_rotation_deg = 175.0;  ///< near 180° the rotation-axis parameterisations break down
-  /// Joint reprojection refinement of the result through the kinematic chain: an
-  /// explicit choice (`--refine`), since with real robot pose error it fits that error.
+  /// Try the joint reprojection refinement of the method's closed form (`--refine`).
+  /// It is kept only when it predicts held-out views better than the closed form
+  /// by min_held_out_gain; otherwise the closed form is kept and the result says why.
   bool refine = false;
-  /// true: take the method with the lowest reprojection error instead of `method`.
+  /// Fraction by which the refinement's held-out error must undercut the closed form's.
+  double min_held_out_gain = 0.05;
+  /// The arm's absolute pose accuracy per axis, the prior of the per-pose flange
+  /// corrections in the refinement (UR5e: ±0.03 mm repeatable, millimetres absolute
+  /// uncalibrated). ≤ 0: the refinement takes the robot's poses as exact.
+  double robot_accuracy_mm = 0.5;
+  double robot_accuracy_deg = 0.05;
+  /// Drop views whose implied board pose disagrees with the others far beyond the
+  /// rest (a pose recorded while moving, a misdetected board); named in the result.
+  bool reject_outlier_views = true;
+  /// Folds of the cross-validation (interleaved; fewer when there are fewer views).
+  int validation_folds = 8;
+  /// true: take the method whose closed form predicts held-out views best instead of `method`.
   bool choose_best_method = false;
 };
 
@@ -56,6 +72,7 @@ struct HandEyeMethodResult {
   std::string error;
   Eigen::Isometry3d T_flange_camera = Eigen::Isometry3d::Identity();
   double reprojection_rms_px = -1;  ///< over all corners of all views, T_base_target = mean implied
+  double held_out_rms_px = -1;      ///< corner prediction error of views left out of the fit (cross-validation)
   /// Largest disagreement with any other successful method.
   double max_disagreement_mm = 0, max_disagreement_deg = 0;
 };
@@ -67,28 +84,48 @@ struct PoseConsistency {
   double translation_mm = 0;
   double rotation_deg = 0;
   double reprojection_rms_px = 0;  ///< with the final X and T_base_target
+  Eigen::Isometry3d T_camera_target = Eigen::Isometry3d::Identity();  ///< the board pose PnP found in the image
 };
 
 struct HandEyeQuality {
-  std::vector<PoseConsistency> per_pose;
+  std::vector<PoseConsistency> per_pose;  ///< the views used (outliers excluded)
   int motion_pairs_total = 0;    ///< pose pairs (i < j)
   int motion_pairs_used = 0;     ///< inside the rotation band
   int distinct_rotation_axes = 0;  ///< axes of the used motions ≥ 15° apart (sign ignored)
   double max_axis_angle_deg = 0;   ///< largest angle between two motion axes (sign ignored, ≤ 90°)
   double max_relative_rotation_deg = 0;  ///< largest rotation between two flange poses
+  double corner_noise_px = 0;      ///< per-axis corner noise from the views' own PnP fits
+};
+
+/// A view left out because it disagrees with the others.
+struct OutlierView {
+  std::string name;
+  double translation_mm = 0;  ///< its implied board pose's distance from the inliers' mean
+  double rotation_deg = 0;
 };
 
 struct HandEyeResult {
-  /// Final X (refined when options.refine), method = the method's name, refined
-  /// = options.refine; residual_mm / residual_deg = RMS per-pose consistency.
+  /// Final X: the method's closed form, or its refinement when that was kept;
+  /// method = the method's name, refined = whether the refinement was kept;
+  /// residual_mm / residual_deg = RMS per-pose consistency.
   HandEyeCalibration calibration;
-  /// The method's closed-form result, before any refinement, and its reprojection RMS.
+  /// The method's closed-form result and its reprojection RMS.
   Eigen::Isometry3d closed_form_T_flange_camera = Eigen::Isometry3d::Identity();
   double closed_form_reprojection_rms_px = -1;
+  /// When options.refine: what the refinement gave (kept or not) and its RMS.
+  Eigen::Isometry3d refined_T_flange_camera = Eigen::Isometry3d::Identity();
+  double refined_reprojection_rms_px = -1;
+  /// Cross-validated corner prediction error of the closed form and (when tried) the refinement.
+  double held_out_closed_form_px = -1;
+  double held_out_refined_px = -1;
+  bool refinement_tried = false;
+  bool refinement_kept = false;
+  std::string refinement_decision;  ///< one sentence: what was kept and why
   Eigen::Isometry3d T_base_target = Eigen::Isometry3d::Identity();
   HandEyeMethod winner = HandEyeMethod::tsai;
   std::vector<HandEyeMethodResult> methods;  ///< options.method first, then the others
-  double reprojection_rms_px = -1;           ///< final, all corners of all views
+  double reprojection_rms_px = -1;           ///< final, all corners of the views used
+  std::vector<OutlierView> outliers;         ///< views left out
   HandEyeQuality quality;
   std::vector<std::string> warnings;
 };
@@ -111,7 +148,7 @@ Eigen::Isometry3d solve_tsai_lenz(const std::vector<Eigen::Isometry3d>& A, const
 /// A sequence of pose indices in which every consecutive relative rotation lies in
 /// [min_deg, max_deg]: a greedy walk over the admissible pose pairs, each pair used
 /// at most once, poses revisited as needed (each step takes the unused pair with
-/// the largest rotation; at most 3 motions per pose). cv::calibrateHandEye builds its motions from consecutive
+/// the largest rotation; at most 3 motions per pose and 60 in all). cv::calibrateHandEye builds its motions from consecutive
 /// poses only, so this is how it is fed without unsafe motions. Poses with no
 /// admissible partner are left out.
 std::vector<std::size_t> safe_pose_order(const std::vector<Eigen::Isometry3d>& T_base_flange, double min_deg,
