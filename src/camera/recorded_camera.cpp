@@ -12,6 +12,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "softpick/core/errors.hpp"
+#include "softpick/core/natural_order.hpp"
 
 namespace softpick {
 namespace fs = std::filesystem;
@@ -212,7 +213,7 @@ RecordedCamera::RecordedCamera(const fs::path& source, int expected_width_px, in
       if (names.empty())
         throw InputError(fmt::format("recorded camera: '{}' holds no images (.png, .jpg, …) and no frames.csv",
                                      source.string()));
-      std::sort(names.begin(), names.end());
+      std::sort(names.begin(), names.end(), [](const std::string& a, const std::string& b) { return natural_less(a, b); });
       for (std::size_t i = 0; i < names.size(); ++i) {
         FrameRecord r;
         r.index = i;

@@ -15,6 +15,7 @@
 #include "softpick/calib/stereo_calibration.hpp"
 #include "softpick/core/atomic_file.hpp"
 #include "softpick/core/errors.hpp"
+#include "softpick/core/natural_order.hpp"
 #include "softpick/core/pose.hpp"
 
 namespace softpick::cli {
@@ -36,39 +37,6 @@ CheckerboardSpec parse_board(const std::string& text, double square_mm) {
   spec.square_mm = square_mm;
   validate_checkerboard(spec);
   return spec;
-}
-
-// File names in natural order: digit runs compare as numbers, so image2.png comes
-// before image10.png. Images are matched to the pose file's lines in this order; a
-// plain string sort pairs image10 with the third pose and every later image with
-// the wrong pose once a set reaches ten views.
-bool natural_less(const std::string& a, const std::string& b) {
-  std::size_t i = 0, j = 0;
-  while (i < a.size() && j < b.size()) {
-    const bool da = std::isdigit(static_cast<unsigned char>(a[i])) != 0;
-    const bool db = std::isdigit(static_cast<unsigned char>(b[j])) != 0;
-    if (da && db) {
-      std::size_t ie = i, je = j;
-      while (ie < a.size() && std::isdigit(static_cast<unsigned char>(a[ie]))) ++ie;
-      while (je < b.size() && std::isdigit(static_cast<unsigned char>(b[je]))) ++je;
-      // Compare the runs as numbers without overflow: strip leading zeros, then
-      // the longer run is larger, then lexicographically.
-      std::size_t is = i, js = j;
-      while (is + 1 < ie && a[is] == '0') ++is;
-      while (js + 1 < je && b[js] == '0') ++js;
-      const std::string_view na(a.data() + is, ie - is), nb(b.data() + js, je - js);
-      if (na.size() != nb.size()) return na.size() < nb.size();
-      if (na != nb) return na < nb;
-      if (ie - i != je - j) return ie - i < je - j;  // "01" after "1": fewer leading zeros first
-      i = ie;
-      j = je;
-    } else {
-      if (a[i] != b[j]) return a[i] < b[j];
-      ++i;
-      ++j;
-    }
-  }
-  return a.size() - i < b.size() - j;
 }
 
 std::vector<fs::path> list_images(const std::string& dir, const std::string& option) {

@@ -2,12 +2,12 @@
 // Recorded frames as a Camera, for dry-run and replay:
 //   - a session folder written by SessionRecorder (frames.csv next to PNGs):
 //     each frame comes with its robot time and the flange pose at capture;
-//   - a plain folder of images (sorted by file name, no poses);
+//   - a plain folder of images (natural file-name order, frame2 before frame10; no poses);
 //   - a video file (anything OpenCV's VideoCapture opens; no poses).
 // grab() returns frames in order and std::nullopt at the end.
 // Frame times and indices per kind:
 //   - session: index and robot_time_s as recorded (bit-identical);
-//   - images:  index = position in the sorted file list (a skipped file leaves
+//   - images:  index = position in the ordered file list (a skipped file leaves
 //              a gap), robot_time_s = index / 10.0 — a made-up 10 fps clock, as
 //              plain images carry no time;
 //   - video:   index = frame number from 0, robot_time_s = the frame's position
