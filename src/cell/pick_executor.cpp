@@ -100,6 +100,7 @@ bool PickExecutor::feedback_says_abort(const GraspPlan& plan, double t_s, double
   } catch (const std::exception& e) {
     d = {GraspFeedbackAction::abort, fmt::format("the feedback stage {} failed: {}", feedback_.name(), e.what())};
   }
+  if (d.action != GraspFeedbackAction::keep) feedback_events_.push_back({t_s, to_string(d.action), d.reason});
   if (d.action == GraspFeedbackAction::abort) {
     spdlog::warn("grasp of fruit {} aborted by {}: {}", plan.track_id, feedback_.name(), d.reason);
     return true;
@@ -152,6 +153,7 @@ bool PickExecutor::grasp(const GraspPlan& plan, const std::vector<PickStep>& ste
   double valve_on_s = 0;
   bool aborted = false;
   bool first_command = true;
+  feedback_events_.clear();
   // The lift ends the grasp, an aborted one too: it runs after the loop.
   if (steps.empty() || std::string_view(steps.back().name) != "lift")
     throw std::logic_error("pick sequence: the grasp steps do not end with the lift");

@@ -14,6 +14,7 @@
 
 #include "softpick/arm/arm.hpp"
 #include "softpick/cell/grasp_feedback.hpp"
+#include "softpick/cell/pick_log.hpp"
 #include "softpick/cell/pick_sequence.hpp"
 #include "softpick/config/cell_config.hpp"
 #include "softpick/gripper/valve.hpp"
@@ -50,6 +51,8 @@ class PickExecutor {
              const std::function<void(double)>& latency_ms);
   /// Runs the PLACE steps (bin, vent, dwell, look).
   void place(const std::vector<PickStep>& steps);
+  /// The feedback stage's decisions (ease, abort) during the last grasp.
+  const std::vector<FeedbackEvent>& feedback_events() const noexcept { return feedback_events_; }
 
  private:
   std::int32_t send(const MotionCommand& command);
@@ -64,6 +67,7 @@ class PickExecutor {
   GraspFeedback& feedback_;
   std::function<bool()> stop_requested_;
   Eigen::Isometry3d look_;
+  std::vector<FeedbackEvent> feedback_events_;
 };
 
 }  // namespace softpick::detail

@@ -104,6 +104,15 @@ std::string PickLog::to_json_line(const PickRecord& r) {
   w.key("state_s").begin_object();
   for (const auto& [state, seconds] : r.state_s) w.field(state, seconds);
   w.end_object();
+  w.key("feedback").begin_array();
+  for (const auto& e : r.feedback) {
+    w.begin_object();
+    w.field("robot_time_s", e.robot_time_s);
+    w.field("action", e.action);
+    w.field("reason", e.reason);
+    w.end_object();
+  }
+  w.end_array();
   w.end_object();
   return w.str();
 }

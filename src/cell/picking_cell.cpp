@@ -259,6 +259,7 @@ struct PickingCell::Impl {
     rec.plan = plan;
     rec.outcome = outcome;
     rec.state_s = state_s;
+    rec.feedback = motion.feedback_events();
     if (stats.last_frame_to_command_ms() >= 0) rec.state_s["frame_to_command"] = stats.last_frame_to_command_ms() * 1e-3;
     log_pick(rec);
     state_s.clear();

@@ -233,6 +233,18 @@ TEST(PickLog, NoPlanIsNull) {
   EXPECT_EQ(j["outcome"].s, "aborted");
 }
 
+TEST(PickLog, FeedbackDecisionsAreRecordedWithTheirMeasure) {
+  PickRecord r = sample_record(4, "placed");
+  r.feedback.push_back({12.5, "reduce_pressure", "indentation 2.3 mm \u2265 ease_at 2.0 mm (frame 14)"});
+  r.feedback.push_back({12.9, "abort", "indentation 4.1 mm \u2265 abort_at 4.0 mm"});
+  const Json j = parse(PickLog::to_json_line(r));
+  ASSERT_EQ(j["feedback"].items.size(), 2u);
+  EXPECT_DOUBLE_EQ(j["feedback"].items[0]["robot_time_s"].n, 12.5);
+  EXPECT_EQ(j["feedback"].items[0]["action"].s, "reduce_pressure");
+  EXPECT_EQ(j["feedback"].items[1]["reason"].s, "indentation 4.1 mm \u2265 abort_at 4.0 mm");
+  EXPECT_EQ(parse(PickLog::to_json_line(sample_record(5, "placed")))["feedback"].items.size(), 0u);
+}
+
 TEST(PickLog, AppendsAcrossReopenAndCreatesFolder) {
   testing::TempDir dir;
   const auto path = dir / "logs/run1/picks.jsonl";

@@ -1,7 +1,7 @@
 #pragma once
 // The pick log: one JSON object per line per grasp attempt — time, fruit (track)
-// id, pixel, base-frame estimate, the plan, the outcome and the time spent in
-// each state. Each line is written whole, flushed and synced to disk before
+// id, pixel, base-frame estimate, the plan, the outcome, the time spent in
+// each state and the feedback stage's decisions. Each line is written whole, flushed and synced to disk before
 // append() returns, so a crash loses nothing already logged.
 #include <Eigen/Core>
 #include <cstdio>
@@ -9,10 +9,19 @@
 #include <map>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "softpick/cell/grasp_planner.hpp"
 
 namespace softpick {
+
+/// A decision of the grasp's feedback stage other than "keep" (ease, abort), with
+/// the measure that caused it.
+struct FeedbackEvent {
+  double robot_time_s = 0;
+  std::string action;  ///< "reduce_pressure", "abort"
+  std::string reason;  ///< "indentation 2.3 mm ≥ ease_at 2.0 mm (frame 14)"
+};
 
 struct PickRecord {
   double robot_time_s = 0;             ///< when the attempt ended
@@ -23,6 +32,7 @@ struct PickRecord {
   std::optional<GraspPlan> plan;
   std::string outcome;                 ///< "grasped", "verified_missed", "aborted", "fault: …"
   std::map<std::string, double> state_s;  ///< seconds spent per state during this attempt
+  std::vector<FeedbackEvent> feedback;     ///< the feedback stage's decisions during the grasp
 };
 
 class PickLog {
