@@ -719,5 +719,28 @@ TEST_F(CalibrationFiles, SimCalibrationFilesHoldTheNominalValues) {
   EXPECT_EQ(read_text(hand_eye), read_text(dir_ / "sim_handeye.yaml"));
 }
 
+TEST_F(CalibrationFiles, HandStereoSavesLoadsAndNamesTheKeyOfABadFile) {
+  HandStereoCalibration c;
+  c.T_gripper_rect.linear() =
+      Eigen::AngleAxisd(2.9, Eigen::Vector3d(0.03, -0.99, 0.02).normalized()).toRotationMatrix();
+  c.T_gripper_rect.translation() = Eigen::Vector3d(0.03, -0.01, 0.05);
+  c.method = "paper";
+  c.disagreement_mm = 0.4;
+  save_hand_stereo(dir_ / "hs.yaml", c);
+  const HandStereoCalibration back = load_hand_stereo(dir_ / "hs.yaml");
+  EXPECT_TRUE(back.T_gripper_rect.isApprox(c.T_gripper_rect, 1e-12));
+  EXPECT_EQ(back.method, "paper");
+  EXPECT_DOUBLE_EQ(back.disagreement_mm, 0.4);
+  const auto bad = file("bad.yaml", "%YAML:1.0\n---\nmethod: paper\n");
+  try {
+    load_hand_stereo(bad);
+    FAIL() << "a file without the transform loaded";
+  } catch (const CalibrationError& e) {
+    EXPECT_THAT(e.what(), HasSubstr("T_gripper_rect"));
+    EXPECT_THAT(e.what(), HasSubstr(bad.string()));
+  }
+  EXPECT_TRUE(temporaries().empty());
+}
+
 }  // namespace
 }  // namespace softpick

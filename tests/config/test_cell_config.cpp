@@ -199,6 +199,17 @@ INSTANTIATE_TEST_SUITE_P(
         BadConfig{"unknown recovery key",
                   sim_with("  dashboard_timeout_s: 1.0", "  dashboard_timeout_s: 1.0\n  unlock_estop: true"),
                   "recovery.unlock_estop", "unknown key", "unlock_estop: true"},
+        BadConfig{"monitor without a stereo calibration",
+                  sim_yaml() + "\nmonitor:\n  enabled: true\n  hand_stereo_file: hs.yaml\n", "monitor.stereo_file",
+                  "expected the stereo calibration file", ""},
+        BadConfig{"monitor thresholds inverted",
+                  sim_yaml() + "\nmonitor:\n  rectified: true\n  focal_px: 500\n  baseline_m: 0.06\n  "
+                               "ease_at_mm: 3\n  abort_at_mm: 2\n",
+                  "monitor.abort_at_mm", "must exceed ease_at_mm (3 mm), got 2 mm", ""},
+        BadConfig{"monitor matcher unknown", sim_yaml() + "\nmonitor:\n  matcher: census\n", "monitor.matcher",
+                  "expected one of bm, sgbm, got 'census'", "matcher: census"},
+        BadConfig{"monitor even block", sim_yaml() + "\nmonitor:\n  block_size_px: 10\n", "monitor.block_size_px",
+                  "must be odd, got 10", ""},
         BadConfig{"syntax error", sim_with("  threshold:\n", "  threshold: [\n"), "", "YAML syntax error", ""},
         BadConfig{"empty file", "", "", "file is empty", ""},
         BadConfig{"top level is a list", "- 1\n- 2\n", "", "expected a YAML map at the top level", ""}),
@@ -208,6 +219,27 @@ INSTANTIATE_TEST_SUITE_P(
         if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
       return n;
     });
+
+TEST(CellConfig, MonitorSectionIsOptionalAndReadWhenGiven) {
+  EXPECT_FALSE(load_cell_config(source_dir() / "config" / "sim.yaml").monitor.enabled);
+  TempDir dir;
+  dir.write("hand_stereo.yaml", "");
+  const auto c = load_cell_config(dir.write(
+      "cell.yaml", sim_yaml() + "\nmonitor:\n  enabled: true\n  source: folders\n  left: l\n  right: r\n"
+                                "  rectified: true\n  focal_px: 420\n  baseline_m: 0.06\n  cx_offset_px: 2\n"
+                                "  hand_stereo_file: hand_stereo.yaml\n  roi_px: [10, 20, 100, 90]\n"
+                                "  ease_at_mm: 1.5\n  abort_at_mm: 3.5\n  matcher: sgbm\n"));
+  EXPECT_TRUE(c.monitor.enabled);
+  EXPECT_EQ(c.monitor.source, softpick::StereoSourceKind::folders);
+  EXPECT_EQ(c.monitor.left, (dir / "l").string()) << "folders resolve against the config's folder";
+  EXPECT_TRUE(c.monitor.rectified);
+  EXPECT_DOUBLE_EQ(c.monitor.focal_px, 420);
+  EXPECT_DOUBLE_EQ(c.monitor.cx_offset_px, 2);
+  EXPECT_EQ(c.monitor.hand_stereo_file, dir / "hand_stereo.yaml");
+  EXPECT_EQ(c.monitor.roi_px[3], 90);
+  EXPECT_DOUBLE_EQ(c.monitor.ease_at_mm, 1.5);
+  EXPECT_EQ(c.monitor.matcher, "sgbm");
+}
 
 TEST(CellConfig, MissingFileIsAnError) {
   try {

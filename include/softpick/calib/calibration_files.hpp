@@ -69,6 +69,21 @@ HandEyeCalibration load_hand_eye(const std::filesystem::path& path);
 /// softpick::Error when writing fails.
 void save_hand_eye(const std::filesystem::path& path, const HandEyeCalibration& calibration);
 
+/// The hand-to-stereo calibration of the deformation monitor: where the rectified
+/// left camera of the stereo pair sits in the gripper (= flange) frame.
+struct HandStereoCalibration {
+  Eigen::Isometry3d T_gripper_rect = Eigen::Isometry3d::Identity();  ///< p_gripper = T · p_rect [m]
+  std::string method = "paper";  ///< "paper" (section III.A, Eqs. 1–8), "pnp" or "nominal"
+  double disagreement_mm = -1;   ///< between the two solutions; < 0: unknown
+  double disagreement_deg = -1;
+};
+
+/// Reads T_gripper_rect (4×4, the same checks as load_hand_eye) and method.
+/// Throws CalibrationError naming the file and the key.
+HandStereoCalibration load_hand_stereo(const std::filesystem::path& path);
+/// Writes atomically after the same checks.
+void save_hand_stereo(const std::filesystem::path& path, const HandStereoCalibration& calibration);
+
 /// Checks plausibility (image sides 1..65536 px, finite focal lengths > 0, finite
 /// skew, principal point inside the image: -0.5 ≤ cx ≤ width - 0.5 and likewise cy,
 /// finite distortion) and throws CalibrationError with `file` as context.
