@@ -42,6 +42,9 @@ camera:
 vision:
   method: chroma            # chroma (robust, every fruit) | threshold (the paper's section 3.3)
   belt_direction_px: [1, 0] # downstream direction in the image, for pick priority
+  # A colour model learned with `softpick detect --learn DIR` (saved in the calibration
+  # folder): fruit by normalized-rg histogram back-projection instead of the belt distance.
+  # colour_model_file: ../calib/colour_model.yaml
   threshold:
     blur_kernel_px: 5
     threshold: 135
@@ -52,6 +55,8 @@ vision:
     split_touching: true
     min_chroma_distance: 0.04
     min_relative_intensity: 0.25
+    shadow_relative_intensity: 0.08  # hard light: a fruit's shadowed side down to this, when it joins a lit part
+    complete_shadowed: true          # ellipse fitted to the lit outline where one side of a fruit stays dark
 
 back_projection:
   mode: plane               # plane (ray ∩ z = belt + half-height) | literal (the paper's K⁻¹[u v 1]·s)
@@ -110,3 +115,24 @@ picking:
     min_hits: 2
     max_velocity_sigma_m_s: 0.003  # ≈ 14 frames of a new fruit: 3 mm/s × 1.5 s to closure ≈ 4.5 mm worst case
     max_missed_frames: 8
+
+# The stereo deformation monitor, the grasp's optional feedback stage (`softpick run
+# --monitor` turns it on): the simulated rig on the gripper (60 mm baseline,
+# 560 px focal length, parallel axes: already rectified), looking at the fruit in
+# the fingers from 0.25 m, so its disparities lie in 112..176 px.
+monitor:
+  enabled: false
+  source: sim               # sim | cameras (left/right: devices or URLs) | folders
+  rectified: true
+  focal_px: 560
+  baseline_m: 0.060
+  width_px: 640
+  height_px: 480
+  hand_stereo_file: ../calib/sim_nominal_hand_stereo.yaml
+  ease_at_mm: 2.0           # a vent pulse when the fruit is pushed in this far
+  abort_at_mm: 4.0          # vent and leave the fruit
+  matcher: bm               # bm (Konolige block matching, the paper's) | sgbm
+  min_disparity_px: 112
+  num_disparities_px: 64
+  block_size_px: 11
+  grid_step_px: 6

@@ -6,6 +6,7 @@
 #include "softpick/arm/links.hpp"
 #include "softpick/calib/calibration_files.hpp"
 #include "softpick/camera/videocapture_camera.hpp"
+#include "softpick/cell/monitor_feedback.hpp"
 #include "softpick/core/errors.hpp"
 #include "softpick/gripper/make_valve.hpp"
 #include "softpick/gripper/robot_output_valve.hpp"
@@ -16,6 +17,8 @@ namespace softpick {
 namespace {
 
 std::unique_ptr<Camera> make_real_camera(const CameraConfig& camera, const PoseHistory& history);
+std::unique_ptr<StereoCamera> make_stereo_camera(const MonitorConfig& m, sim::SimCell* sim, const PoseHistory& history);
+std::unique_ptr<GraspFeedback> make_monitor_feedback(const CellConfig& config, StereoCamera& stereo);
 
 ValveSafeState safe_state_of(const ValveConfig& v) {
   return v.safe_state == ValveSafeStateKind::vent ? ValveSafeState::vent : ValveSafeState::hold;
@@ -97,6 +100,12 @@ std::unique_ptr<CellHardware> CellHardware::create(const CellConfig& config, con
   } else {
     hw->camera_ = make_real_camera(config.camera, *hw->history_);
   }
+  if (config.monitor.enabled && o.with_camera) {
+    hw->stereo_ = make_stereo_camera(config.monitor, hw->sim_.get(), *hw->history_);
+    hw->feedback_ = make_monitor_feedback(config, *hw->stereo_);
+    spdlog::info("grasp feedback: stereo deformation monitor on {} (ease at {} mm, abort at {} mm)",
+                 hw->stereo_->describe(), config.monitor.ease_at_mm, config.monitor.abort_at_mm);
+  }
   hw->recorder_ = std::make_unique<PoseHistoryRecorder>(hw->arm_->reader(), *hw->history_);
   return hw;
 }
@@ -117,6 +126,52 @@ std::unique_ptr<Camera> make_real_camera(const CameraConfig& camera, const PoseH
       videocapture_options_from_config(camera),
       [&history](std::chrono::steady_clock::time_point at) { return history.robot_time_of(at); });
   return cam;
+}
+
+/// The monitor's stereo pair, chosen by monitor.source: the simulated cell's rig
+/// (only with the in-process sim), two live cameras stamped on the robot clock,
+/// or two folders of recorded pairs.
+std::unique_ptr<StereoCamera> make_stereo_camera(const MonitorConfig& m, sim::SimCell* sim, const PoseHistory& history) {
+  switch (m.source) {
+    case StereoSourceKind::sim:
+      if (!sim)
+        throw InputError("monitor.source: sim needs the in-process simulated cell (arm.link: sim); on a real cell "
+                         "use cameras or folders");
+      return sim->make_stereo_camera();
+    case StereoSourceKind::folders: return open_recorded_stereo(m.left, m.right);
+    case StereoSourceKind::cameras: break;
+  }
+  const auto live = [&](const std::string& source, const char* name) {
+    VideoCaptureOptions o;
+    o.source = source;
+    o.name = name;
+    o.width_px = m.width_px;
+    o.height_px = m.height_px;
+    return std::make_unique<VideoCaptureCamera>(
+        o, [&history](std::chrono::steady_clock::time_point at) { return history.robot_time_of(at); });
+  };
+  return std::make_unique<PairedCameras>(live(m.left, "monitor left"), live(m.right, "monitor right"));
+}
+
+std::unique_ptr<GraspFeedback> make_monitor_feedback(const CellConfig& config, StereoCamera& stereo) {
+  const MonitorConfig& m = config.monitor;
+  monitor::StereoRectifier rectifier =
+      m.rectified ? monitor::rectified_input(m.focal_px, m.baseline_m, cv::Size(m.width_px, m.height_px), m.cx_offset_px)
+                  : monitor::load_stereo_rectifier(m.stereo_file);
+  MonitorFeedbackSettings s;
+  s.ease_at_mm = m.ease_at_mm;
+  s.abort_at_mm = m.abort_at_mm;
+  s.min_ease_interval_s = m.min_ease_interval_s;
+  if (m.roi_px[2] > 0) s.roi_px = cv::Rect(m.roi_px[0], m.roi_px[1], m.roi_px[2], m.roi_px[3]);
+  s.fruit_centre_gripper_m = Eigen::Vector3d(0, 0, config.picking.tool_length_m);
+  s.options.T_gripper_rect = load_hand_stereo(m.hand_stereo_file).T_gripper_rect;
+  s.options.disparity.matcher = m.matcher == "sgbm" ? monitor::Matcher::semi_global : monitor::Matcher::block_matching;
+  s.options.disparity.min_disparity_px = m.min_disparity_px;
+  s.options.disparity.num_disparities_px = m.num_disparities_px;
+  s.options.disparity.block_size_px = m.block_size_px;
+  s.options.mesh.step_px = m.grid_step_px;
+  s.measures_file = m.measures_file;
+  return std::make_unique<StereoMonitorFeedback>(stereo, std::move(rectifier), std::move(s));
 }
 
 }  // namespace

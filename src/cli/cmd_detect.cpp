@@ -1,5 +1,7 @@
 // softpick detect IMAGE... : find fruit in images, and with --pose, where they are
 // in the robot base frame (fixed-height back-projection through the calibration).
+// softpick detect --learn DIR : learn the chroma detector's colour model from
+// labelled frames (cli/cmd_detect_learn.hpp).
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -9,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
 
+#include "cli/cmd_detect_learn.hpp"
 #include "cli/commands.hpp"
 #include "softpick/calib/calibration_files.hpp"
 #include "softpick/config/cell_config.hpp"
@@ -23,6 +26,7 @@ namespace {
 
 struct DetectOptions {
   std::vector<std::string> images;
+  LearnOptions learn;
   std::string config;
   std::string method;
   std::string pose;
@@ -39,6 +43,12 @@ std::filesystem::path annotation_path(const std::string& out, const std::string&
 }
 
 int run_detect(const DetectOptions& opt) {
+  if (!opt.learn.dir.empty()) {
+    LearnOptions learn = opt.learn;
+    learn.config = opt.config;
+    return run_detect_learn(learn);
+  }
+  if (opt.images.empty()) throw InputError("give the images to detect fruit in, or --learn DIR");
   const CellConfig config = load_cell_config(opt.config.empty() ? default_config_path() : std::filesystem::path(opt.config));
   DetectorSettings settings = config.vision;
   if (!opt.method.empty()) settings.method = parse_detection_method(opt.method);
@@ -118,8 +128,9 @@ int run_detect(const DetectOptions& opt) {
 
 CommandRunner register_detect(CLI::App& app) {
   auto opt = std::make_shared<DetectOptions>();
-  CLI::App* cmd = app.add_subcommand("detect", "Find fruit in images; with --pose, also their base-frame position");
-  cmd->add_option("images", opt->images, "Colour images (PNG, JPEG, …)")->required();
+  CLI::App* cmd = app.add_subcommand(
+      "detect", "Find fruit in images; with --pose, also their base-frame position; with --learn, learn the colour model");
+  CLI::Option* images = cmd->add_option("images", opt->images, "Colour images (PNG, JPEG, …)");
   cmd->add_option("-c,--config", opt->config, "Cell config (default: config/sim.yaml)");
   cmd->add_option("-m,--method", opt->method, "Detection method (default: the config's, chroma)")
       ->check(CLI::IsMember({"threshold", "chroma"}));
@@ -127,6 +138,19 @@ CommandRunner register_detect(CLI::App& app) {
                   "Robot flange pose at capture x,y,z,rx,ry,rz [m, rad]: adds base-frame positions");
   cmd->add_option("-a,--annotate", opt->annotate, "Write an annotated copy of the image (OUT.png)");
   cmd->add_flag("--json", opt->json, "One JSON object per image per line");
+  CLI::Option* learn = cmd->add_option(
+      "--learn", opt->learn.dir,
+      "Learn the chroma detector's colour model (normalized-rg histograms of each fruit class and the background) "
+      "from DIR/labels.yaml, which lists images in DIR and their fruit as circles by class:\n"
+      "  images:\n"
+      "    frame_000.png:\n"
+      "      orange: [[312.5, 240.0, 38.0]]   # [u_px, v_px, radius_px] per fruit\n"
+      "      lime: [[200, 310, 26], [420, 118, 24]]\n"
+      "Label every fruit: the rest of an image is background. Saved to vision.colour_model_file, or "
+      "colour_model.yaml in the config's calibration folder (beside camera.intrinsics_file); "
+      "vision.colour_model_file makes the detector use it");
+  learn->excludes(images);
+  cmd->add_option("-o,--out", opt->learn.out, "With --learn: where to save the colour model")->needs(learn);
   return [opt] { return run_detect(*opt); };
 }
 

@@ -39,6 +39,7 @@ struct RunOptions {
   std::string scene;
   std::optional<std::uint32_t> seed;
   bool verbose = false;
+  bool monitor = false;  // turn on the config's monitor: section
 };
 
 // The signal handler may only touch lock-free atomics.
@@ -164,6 +165,7 @@ int run_loop(const RunOptions& o) {
   CellConfig config = load_cell_config(o.config.empty() ? default_config_path() : std::filesystem::path(o.config));
   if (!o.scene.empty()) config.sim.scene_file = o.scene;
   if (o.seed) config.sim.seed = o.seed;
+  if (o.monitor) config.monitor.enabled = true;
   add_file_log(o.log_dir);
   const std::filesystem::path pick_log = std::filesystem::path(o.log_dir) / fmt::format("picks-{}.jsonl", timestamp_for_file());
 
@@ -185,6 +187,7 @@ int run_loop(const RunOptions& o) {
   po.recorder = recorder.get();
   po.on_pick = [&](const RunSummary& s) { status.update(s); };
   po.dashboard = hw->dashboard();  // recovery from a stop, as far as `recovery:` allows
+  po.feedback = hw->feedback();    // the stereo deformation monitor when monitor: enables it
   po.recovery.unlock_protective_stop = config.recovery.unlock_protective_stop;
   PickingCell cell(config, hw->arm(), hw->valve(), hw->camera(), hw->pose_history(), po);
   RunSummary summary;
@@ -255,6 +258,8 @@ CommandRunner register_run(CLI::App& app) {
   cmd->add_option("--log-dir", o->log_dir, "Folder for softpick.log (rotating) and the pick log (default logs)");
   cmd->add_option("--scene", o->scene, "Simulated cell only: run this scene instead of the config's");
   cmd->add_option("--seed", o->seed, "Simulated cell only: seed of the world");
+  cmd->add_flag("--monitor", o->monitor,
+                "Turn on the stereo deformation monitor of the config's monitor: section as the grasp's feedback stage");
   cmd->add_flag("--verbose", o->verbose, "Debug logging on the terminal");
   return [o] { return run_loop(*o); };
 }

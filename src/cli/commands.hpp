@@ -17,5 +17,6 @@ CommandRunner register_run(CLI::App& app);
 CommandRunner register_calibrate(CLI::App& app);
 CommandRunner register_dry_run(CLI::App& app);
 CommandRunner register_check(CLI::App& app);
+CommandRunner register_monitor(CLI::App& app);
 
 }  // namespace softpick::cli

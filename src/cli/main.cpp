@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   add(softpick::cli::register_calibrate);
   add(softpick::cli::register_dry_run);
   add(softpick::cli::register_check);
+  add(softpick::cli::register_monitor);
 
   try {
     app.parse(argc, argv);

@@ -1,9 +1,12 @@
 #include "softpick/config/cell_config.hpp"
 
+#include "monitor_section.hpp"
+
 #include <fmt/format.h>
 
 #include <limits>
 
+#include "softpick/config/colour_model_file.hpp"
 #include "softpick/config/yaml_reader.hpp"
 #include "softpick/core/errors.hpp"
 
@@ -102,7 +105,7 @@ CameraConfig read_camera(const YamlMap& m) {
   return c;
 }
 
-VisionConfig read_vision(const YamlMap& m) {
+VisionConfig read_vision(const YamlMap& m, ColourModelLoading colour_model) {
   VisionConfig v;
   const std::string method = m.choice_or("method", "chroma", {"threshold", "chroma"});
   v.method = parse_detection_method(method);
@@ -130,7 +133,19 @@ VisionConfig read_vision(const YamlMap& m) {
     p.min_chroma_distance = c.number_or("min_chroma_distance", p.min_chroma_distance, 0.0, 1.0);
     p.min_relative_intensity = c.number_or("min_relative_intensity", p.min_relative_intensity, 0.0, 1.0);
     p.grey_chroma_limit = c.number_or("grey_chroma_limit", p.grey_chroma_limit, 0.0, 0.3);
+    p.shadow_relative_intensity = c.number_or("shadow_relative_intensity", p.shadow_relative_intensity, 0.0, 0.99);
+    p.complete_shadowed = c.boolean_or("complete_shadowed", p.complete_shadowed);
+    p.completion_min_dark_fraction =
+        c.number_or("completion_min_dark_fraction", p.completion_min_dark_fraction, 0.01, 1.0);
     c.finish();
+  }
+  if (m.has("colour_model_file")) {
+    // Learned by `softpick detect --learn` (which reads the config without it).
+    v.colour_model_file = m.path("colour_model_file");
+    if (colour_model == ColourModelLoading::load)
+      v.chroma.colour_model = std::make_shared<const ColourModel>(load_colour_model(v.colour_model_file));
+  } else {
+    m.mark_read("colour_model_file");
   }
   const auto d = m.fixed_numbers_or<2>("belt_direction_px", {v.chroma.belt_dir_u, v.chroma.belt_dir_v});
   if (d[0] == 0 && d[1] == 0) m.fail("belt_direction_px", "expected a non-zero direction [du, dv]");
@@ -240,7 +255,7 @@ const GraspTableRow& PickingConfig::grasp_for(double diameter_mm) const {
   return grasp_table.back();
 }
 
-CellConfig load_cell_config(const std::filesystem::path& path) {
+CellConfig load_cell_config(const std::filesystem::path& path, ColourModelLoading colour_model) {
   const YamlMap root = YamlMap::load_file(path, YamlFileKind::config);
   CellConfig c;
   c.file = path;
@@ -248,11 +263,12 @@ CellConfig load_cell_config(const std::filesystem::path& path) {
   c.arm = read_arm(root.map("arm"));
   c.valve = read_valve(root.map("valve"));
   c.camera = read_camera(root.map("camera"));
-  c.vision = read_vision(root.map_or_empty("vision"));
+  c.vision = read_vision(root.map_or_empty("vision"), colour_model);
   c.back_projection = read_back_projection(root.map("back_projection"));
   c.look_pose = root.fixed_numbers<6>("look_pose");
   c.picking = read_picking(root.map_or_empty("picking"));
   c.recovery = read_recovery(root.map_or_empty("recovery"));
+  c.monitor = config_detail::read_monitor(root.map_or_empty("monitor"));
   c.sim = read_sim(root.map_or_empty("sim"));  // used only with arm.link: sim
   root.finish();
   return c;

@@ -49,6 +49,7 @@ MonitorConfig read_monitor(const YamlMap& m) {
     m.fail("abort_at_mm", fmt::format("must exceed ease_at_mm ({} mm), got {} mm", c.ease_at_mm, c.abort_at_mm));
   c.min_ease_interval_s = m.number_or("min_ease_interval_s", c.min_ease_interval_s, 0.0, 10);
   c.matcher = m.choice_or("matcher", c.matcher, {"bm", "sgbm"});
+  c.min_disparity_px = m.integer_or("min_disparity_px", c.min_disparity_px, -1024, 1024);
   c.num_disparities_px = m.integer_or("num_disparities_px", c.num_disparities_px, 16, 1024);
   if (c.num_disparities_px % 16 != 0)
     m.fail("num_disparities_px", fmt::format("must be a multiple of 16, got {}", c.num_disparities_px));

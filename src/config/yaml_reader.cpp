@@ -76,6 +76,13 @@ YamlMap::YamlMap(YAML::Node node, std::string file, std::string prefix, YamlFile
       kind_(kind),
       read_(std::make_shared<std::set<std::string>>()) {}
 
+std::vector<std::string> YamlMap::keys() const {
+  std::vector<std::string> out;
+  if (!node_.IsMap()) return out;
+  for (const auto& kv : node_) out.push_back(kv.first.Scalar());
+  return out;
+}
+
 std::string YamlMap::dotted(const std::string& key) const { return prefix_.empty() ? key : prefix_ + "." + key; }
 
 int YamlMap::line_of(const std::string& key) const {

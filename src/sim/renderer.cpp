@@ -5,6 +5,7 @@
 #include <opencv2/core/hal/intrin.hpp>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -118,6 +119,24 @@ cv::Mat make_belt_texture(const Scene& scene, std::uint32_t seed, double texel_m
   }
   return tex;
 }
+
+/// Arithmetic written once for one float or four SIMD lanes (V = float or
+/// cv::v_float32x4): a row's vector loop and its scalar tail then compute the
+/// same operations in the same order, so a pixel's value does not depend on
+/// where its row's vector steps start.
+template <typename V>
+struct Lanes {
+  static V splat(float value) {
+    if constexpr (std::is_same_v<V, float>) return value; else return cv::v_setall_f32(value);
+  }
+  static V max(V a, V b) { if constexpr (std::is_same_v<V, float>) return std::max(a, b); else return cv::v_max(a, b); }
+  static V min(V a, V b) { if constexpr (std::is_same_v<V, float>) return std::min(a, b); else return cv::v_min(a, b); }
+  static V sqrt(V a) { if constexpr (std::is_same_v<V, float>) return std::sqrt(a); else return cv::v_sqrt(a); }
+  /// l > r ? a : b, lane by lane.
+  static V select_gt(V l, V r, V a, V b) {
+    if constexpr (std::is_same_v<V, float>) return l > r ? a : b; else return cv::v_select(l > r, a, b);
+  }
+};
 
 struct PlaneMap {
   // For a camera ray m = (x, y, 1): λ = num / (rz·m); plane coords = o + λ (ra·m, rb·m).
@@ -432,7 +451,8 @@ std::optional<Eigen::Vector2d> Renderer::project_from_camera(const Eigen::Vector
 }
 
 void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, const Fruit& f,
-                            const Eigen::Vector3d& centre, RenderTruth* truth) {
+                            const Eigen::Vector3d& centre, RenderTruth* truth, const FruitLighting& light) {
+  const Eigen::Vector3d& to_light = light.to_light;
   const Eigen::Matrix3d Rf = f.rotation();
   const Eigen::Vector3d& ax = f.semi_axes_m;
   const Eigen::Isometry3d T_camera_base = T_base_camera.inverse();
@@ -440,7 +460,7 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
   // away from the light.
   {
     const double spread = 1.35;
-    const Eigen::Vector2d offset = -kLightDir.head<2>() / kLightDir.z() * ax.z() * 0.35;
+    const Eigen::Vector2d offset = -to_light.head<2>() / to_light.z() * ax.z() * light.contact_shadow_shift;
     const Eigen::Vector3d c0(centre.x() + offset.x(), centre.y() + offset.y(), scene_.belt.height_m);
     // The patch is smooth and cosmetic, so it is drawn as the ellipse its projected
     // centre and semi-axes span in the image (no per-pixel ray): ρ² = |E⁻¹(p − c)|².
@@ -522,7 +542,7 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
   // against its distance, and this keeps the per-pixel work to a few dot products.
   const Eigen::Matrix3d N = Rf * Sinv;
   const Eigen::Vector3d view = (T_base_camera.translation() - centre).normalized();
-  const Eigen::Vector3d half = (kLightDir + view).normalized();
+  const Eigen::Vector3d half = (to_light + view).normalized();
   // Rows of M, N and the light/half vectors as single-precision scalars: the inner
   // loop is hot, and float resolves the unit sphere to 1e-7, far below a pixel.
   const float m00 = static_cast<float>(M(0, 0)), m01 = static_cast<float>(M(0, 1)), m02 = static_cast<float>(M(0, 2)),
@@ -530,7 +550,7 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
               m20 = static_cast<float>(M(2, 0)), m21 = static_cast<float>(M(2, 1)), m22 = static_cast<float>(M(2, 2));
   const float q0 = static_cast<float>(q.x()), q1 = static_cast<float>(q.y()), q2 = static_cast<float>(q.z());
   const float Cf = static_cast<float>(C);
-  const Eigen::RowVector3d nl = kLightDir.transpose() * N, nh = half.transpose() * N;  // light·(N p), half·(N p)
+  const Eigen::RowVector3d nl = to_light.transpose() * N, nh = half.transpose() * N;  // light·(N p), half·(N p)
   const float nl0 = static_cast<float>(nl(0)), nl1 = static_cast<float>(nl(1)), nl2 = static_cast<float>(nl(2));
   const float nh0 = static_cast<float>(nh(0)), nh1 = static_cast<float>(nh(1)), nh2 = static_cast<float>(nh(2));
   // |N p|² for p on the unit sphere is pᵀ (NᵀN) p: NᵀN = S⁻² is diagonal (Rf is a rotation).
@@ -539,6 +559,7 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
   const float b0 = static_cast<float>(f.colour_bgr[0]), b1 = static_cast<float>(f.colour_bgr[1]),
               b2 = static_cast<float>(f.colour_bgr[2]);
   const float rpx = static_cast<float>(radius_px);
+  const float ambient = light.ambient, direct = light.direct;
   const int id = static_cast<int>(f.id);
   // One pixel's shading, branch-free, written once for a SIMD vector type V (or
   // float): the vector lanes and the scalar tail compute the same operations in
@@ -547,44 +568,35 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
   // (1 where the ray meets the surface, 0 on the antialiased rim outside it).
   auto shade = [&](auto x, auto y, auto& c0, auto& c1, auto& c2, auto& alpha, auto& hit) {
     using V = std::decay_t<decltype(x)>;
-    auto splat = [](float value) {
-      if constexpr (std::is_same_v<V, float>) return value; else return cv::v_setall_f32(value);
-    };
-    auto vmax = [](V a, V b) { if constexpr (std::is_same_v<V, float>) return std::max(a, b); else return cv::v_max(a, b); };
-    auto vmin = [](V a, V b) { if constexpr (std::is_same_v<V, float>) return std::min(a, b); else return cv::v_min(a, b); };
-    auto vsqrt = [](V a) { if constexpr (std::is_same_v<V, float>) return std::sqrt(a); else return cv::v_sqrt(a); };
-    // cond ? a : b, with cond given as a > b comparison's result.
-    auto select_gt = [](V l, V r, V a, V b) {
-      if constexpr (std::is_same_v<V, float>) return l > r ? a : b; else return cv::v_select(l > r, a, b);
-    };
-    const V zero = splat(0.0f), one = splat(1.0f);
-    const V e0 = splat(m00) * x + splat(m01) * y + splat(m02);
-    const V e1 = splat(m10) * x + splat(m11) * y + splat(m12);
-    const V e2 = splat(m20) * x + splat(m21) * y + splat(m22);
-    const V A = e0 * e0 + e1 * e1 + e2 * e2, B = splat(q0) * e0 + splat(q1) * e1 + splat(q2) * e2;
+    using L = Lanes<V>;
+    const V zero = L::splat(0.0f), one = L::splat(1.0f);
+    const V e0 = L::splat(m00) * x + L::splat(m01) * y + L::splat(m02);
+    const V e1 = L::splat(m10) * x + L::splat(m11) * y + L::splat(m12);
+    const V e2 = L::splat(m20) * x + L::splat(m21) * y + L::splat(m22);
+    const V A = e0 * e0 + e1 * e1 + e2 * e2, B = L::splat(q0) * e0 + L::splat(q1) * e1 + L::splat(q2) * e2;
     const V inv_a = one / A;
     // Squared distance of the ray from the centre (rays pointing away: far).
-    const V closest2 = select_gt(B, splat(-0.0f), splat(1e9f), splat(Cf + 1.0f) - B * B * inv_a);
-    alpha = vmin(vmax((one - vsqrt(vmax(zero, closest2))) * splat(rpx) + splat(0.5f), zero), one);
-    const V disc = B * B - A * splat(Cf);
-    hit = select_gt(disc, zero, one, zero);
+    const V closest2 = L::select_gt(B, L::splat(-0.0f), L::splat(1e9f), L::splat(Cf + 1.0f) - B * B * inv_a);
+    alpha = L::min(L::max((one - L::sqrt(L::max(zero, closest2))) * L::splat(rpx) + L::splat(0.5f), zero), one);
+    const V disc = B * B - A * L::splat(Cf);
+    hit = L::select_gt(disc, zero, one, zero);
     // Inside: the nearer root; on the rim just outside: the closest point, pushed
     // onto the surface.
-    const V t = select_gt(disc, zero, (zero - B - vsqrt(vmax(disc, zero))) * inv_a, (zero - B) * inv_a);
-    V p0 = splat(q0) + t * e0, p1 = splat(q1) + t * e1, p2 = splat(q2) + t * e2;
-    const V rim_scale = one / vsqrt(vmax(p0 * p0 + p1 * p1 + p2 * p2, splat(1e-12f)));
-    const V scale = select_gt(disc, zero, one, rim_scale);
+    const V t = L::select_gt(disc, zero, (zero - B - L::sqrt(L::max(disc, zero))) * inv_a, (zero - B) * inv_a);
+    V p0 = L::splat(q0) + t * e0, p1 = L::splat(q1) + t * e1, p2 = L::splat(q2) + t * e2;
+    const V rim_scale = one / L::sqrt(L::max(p0 * p0 + p1 * p1 + p2 * p2, L::splat(1e-12f)));
+    const V scale = L::select_gt(disc, zero, one, rim_scale);
     p0 = p0 * scale, p1 = p1 * scale, p2 = p2 * scale;
-    const V inv_n = one / vsqrt(splat(s0) * p0 * p0 + splat(s1) * p1 * p1 + splat(s2) * p2 * p2);
-    const V lambert = vmax(zero, (splat(nl0) * p0 + splat(nl1) * p1 + splat(nl2) * p2) * inv_n);
-    V spec = vmax(zero, (splat(nh0) * p0 + splat(nh1) * p1 + splat(nh2) * p2) * inv_n);
+    const V inv_n = one / L::sqrt(L::splat(s0) * p0 * p0 + L::splat(s1) * p1 * p1 + L::splat(s2) * p2 * p2);
+    const V lambert = L::max(zero, (L::splat(nl0) * p0 + L::splat(nl1) * p1 + L::splat(nl2) * p2) * inv_n);
+    V spec = L::max(zero, (L::splat(nh0) * p0 + L::splat(nh1) * p1 + L::splat(nh2) * p2) * inv_n);
     for (int i = 0; i < 5; ++i) spec = spec * spec;  // ^32
-    const V sh = splat(0.30f) + splat(0.70f) * lambert;
-    const V ks = splat(0.55f) * spec;
-    const V d0 = splat(b0) * sh, d1 = splat(b1) * sh, d2 = splat(b2) * sh;
-    c0 = alpha * (d0 + (splat(255.0f) - d0) * ks);
-    c1 = alpha * (d1 + (splat(255.0f) - d1) * ks);
-    c2 = alpha * (d2 + (splat(255.0f) - d2) * ks);
+    const V sh = L::splat(ambient) + L::splat(direct) * lambert;
+    const V ks = L::splat(0.55f) * spec;
+    const V d0 = L::splat(b0) * sh, d1 = L::splat(b1) * sh, d2 = L::splat(b2) * sh;
+    c0 = alpha * (d0 + (L::splat(255.0f) - d0) * ks);
+    c1 = alpha * (d1 + (L::splat(255.0f) - d1) * ks);
+    c2 = alpha * (d2 + (L::splat(255.0f) - d2) * ks);
   };
   const std::size_t row_len = static_cast<std::size_t>(width_) + 4;
   for (auto* buf : {&fruit_row_c0_, &fruit_row_c1_, &fruit_row_c2_, &fruit_row_alpha_, &fruit_row_hit_})
@@ -635,6 +647,108 @@ void Renderer::render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera
       px[1] = satf(rc1[i] + keep * px[1]);
       px[2] = satf(rc2[i] + keep * px[2]);
       if (ids != nullptr && rh[i] > 0.0f) ids[u_begin + i] = id;
+    }
+  }
+}
+
+void Renderer::render_cast_shadows(cv::Mat& img, const Eigen::Isometry3d& T_base_camera,
+                                   std::span<const Fruit> fruits, const std::vector<Eigen::Vector3d>& centres,
+                                   const Eigen::Vector3d& to_light, double shadow_factor) {
+  // A belt point p is in a fruit's shadow when the line p + t·l meets the
+  // ellipsoid |S⁻¹Rᵀ(x − c)| ≤ 1. With M = S⁻¹Rᵀ and d = M l the line's squared
+  // distance from the unit sphere's centre is uᵀ(I − d̂d̂ᵀ)u, u = M(p − c): on the
+  // belt plane, a quadratic form in p − p0 where p0 is the centre's shadow. So the
+  // shadow is the ellipse ξᵀGξ ≤ 1, ξ = (p − p0)_xy, G = (MB)ᵀ(I − d̂d̂ᵀ)(MB).
+  constexpr double kPenumbraM = 0.0015;  // the soft edge of a lamp's or the sun's shadow
+  const double h = scene_.belt.height_m;
+  const Eigen::Isometry3d T_camera_base = T_base_camera.inverse();
+  struct Shadow {
+    Eigen::Matrix2d G;
+    Eigen::Vector2d p0_xy;
+    cv::Rect box;
+  };
+  std::vector<Shadow> shadows;
+  cv::Rect drawn;
+  for (std::size_t i = 0; i < fruits.size(); ++i) {
+    const Eigen::Vector3d& c = centres[i];
+    if (c.z() <= h) continue;  // not above the belt: no shadow on it
+    const Eigen::Matrix3d M = fruits[i].semi_axes_m.cwiseInverse().asDiagonal() * fruits[i].rotation().transpose();
+    const Eigen::Vector3d d = (M * to_light).normalized();
+    const Eigen::Matrix<double, 3, 2> MB = M.leftCols<2>();
+    Shadow sh;
+    sh.G = MB.transpose() * (Eigen::Matrix3d::Identity() - d * d.transpose()) * MB;
+    const Eigen::Vector3d p0 = c + (h - c.z()) / to_light.z() * to_light;
+    sh.p0_xy = p0.head<2>();
+    const Eigen::Matrix2d Ginv = sh.G.inverse();
+    // Half-extents along base x and y of the shadow with its soft edge, plus a margin.
+    const double ex = std::sqrt(Ginv(0, 0)) + 2 * kPenumbraM, ey = std::sqrt(Ginv(1, 1)) + 2 * kPenumbraM;
+    std::vector<Eigen::Vector3d> corners;
+    for (double sx : {-1.0, 1.0})
+      for (double sy : {-1.0, 1.0}) corners.push_back(p0 + Eigen::Vector3d(sx * ex, sy * ey, 0.0));
+    if (!pixel_box(T_camera_base, corners, sh.box)) continue;
+    drawn = drawn.empty() ? sh.box : (drawn | sh.box);
+    shadows.push_back(sh);
+  }
+  if (drawn.empty()) return;
+  if (cast_cover_.size() != cv::Size(width_, height_)) cast_cover_.create(height_, width_, CV_8U);
+  cast_cover_(drawn).setTo(0);
+  for (const Shadow& sh : shadows) {
+    const PlaneMap m = plane_map(T_base_camera, h, Eigen::Vector2d::UnitX(), Eigen::Vector2d::UnitY(), sh.p0_xy);
+    // ρ = √(ξᵀGξ) is 1 on the outline; (1 − ρ)·radius is about the distance inside it.
+    const double radius_m = 1.0 / std::sqrt(std::sqrt(sh.G.determinant()));
+    const float edge = static_cast<float>(radius_m / kPenumbraM);
+    const float rho2_max = std::pow(1.0f + 0.5f / edge, 2.0f);  // beyond: no coverage
+    // Single precision, 4 pixels a step: ξ is within a few tenths of a metre, so
+    // float resolves it to well under a µm.
+    const float rz0 = static_cast<float>(m.rz0), rz1 = static_cast<float>(m.rz1), rz2 = static_cast<float>(m.rz2);
+    const float ra0 = static_cast<float>(m.ra0), ra1 = static_cast<float>(m.ra1), ra2 = static_cast<float>(m.ra2);
+    const float rb0 = static_cast<float>(m.rb0), rb1 = static_cast<float>(m.rb1), rb2 = static_cast<float>(m.rb2);
+    const float num = static_cast<float>(m.num), oa = static_cast<float>(m.oa), ob = static_cast<float>(m.ob);
+    const float g00 = static_cast<float>(sh.G(0, 0)), g01 = static_cast<float>(2.0 * sh.G(0, 1)),
+                g11 = static_cast<float>(sh.G(1, 1));
+    // Coverage in [0, 1] of a pixel by the shadow (0 where its ray misses the plane).
+    auto coverage = [&](auto x, auto y) {
+      using V = std::decay_t<decltype(x)>;
+      using L = Lanes<V>;
+      const V zero = L::splat(0.0f), one = L::splat(1.0f);
+      const V lambda = L::splat(num) / (L::splat(rz0) * x + L::splat(rz1) * y + L::splat(rz2));
+      const V a = L::splat(oa) + lambda * (L::splat(ra0) * x + L::splat(ra1) * y + L::splat(ra2));
+      const V b = L::splat(ob) + lambda * (L::splat(rb0) * x + L::splat(rb1) * y + L::splat(rb2));
+      const V rho2 = L::min(L::splat(g00) * a * a + L::splat(g01) * a * b + L::splat(g11) * b * b, L::splat(rho2_max));
+      const V k = L::min(L::max((one - L::sqrt(rho2)) * L::splat(edge) + L::splat(0.5f), zero), one);
+      return L::select_gt(lambda, zero, k, zero);
+    };
+    shadow_cover_row_.resize(static_cast<std::size_t>(sh.box.width) + 4);
+    float* __restrict kk = shadow_cover_row_.data();
+    for (int v = sh.box.y; v < sh.box.y + sh.box.height; ++v) {
+      const float* ray = &rays_[(static_cast<std::size_t>(v) * width_ + sh.box.x) * 2];
+      auto* cover = cast_cover_.ptr<std::uint8_t>(v) + sh.box.x;
+      const int n = sh.box.width;
+      int i = 0;
+#if CV_SIMD128
+      for (; i + 4 <= n; i += 4) {
+        cv::v_float32x4 x, y;
+        cv::v_load_deinterleave(ray + 2 * i, x, y);
+        cv::v_store(kk + i, coverage(x, y));
+      }
+#endif
+      for (; i < n; ++i) kk[i] = coverage(ray[2 * i], ray[2 * i + 1]);
+      for (i = 0; i < n; ++i)
+        if (kk[i] > 0.0f) cover[i] = std::max(cover[i], static_cast<std::uint8_t>(255.0f * kk[i] + 0.5f));
+    }
+  }
+  // One darkening per pixel, however many shadows overlap there: × (1 − lost·cover), ×256.
+  std::array<int, 256> keep256{};
+  for (int c = 0; c < 256; ++c)
+    keep256[static_cast<std::size_t>(c)] =
+        static_cast<int>(std::lround(256.0 * (1.0 - (1.0 - shadow_factor) * c / 255.0)));
+  for (int v = drawn.y; v < drawn.y + drawn.height; ++v) {
+    const auto* cover = cast_cover_.ptr<std::uint8_t>(v);
+    auto* out = img.ptr<cv::Vec3b>(v);
+    for (int u = drawn.x; u < drawn.x + drawn.width; ++u) {
+      if (cover[u] == 0) continue;
+      const int k = keep256[cover[u]];
+      for (int ch = 0; ch < 3; ++ch) out[u][ch] = static_cast<std::uint8_t>((out[u][ch] * k + 128) >> 8);
     }
   }
 }
@@ -709,7 +823,21 @@ void Renderer::render_into(cv::Mat& out, std::span<const Fruit> fruits, double w
     order.push_back({(T_camera_base * centres[i]).norm(), i});
   }
   std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-  for (const auto& [dist, i] : order) render_fruit(out, T_base_camera, fruits[i], centres[i], truth);
+  FruitLighting light{kLightDir};
+  if (const auto& hard = scene_.lighting.hard_light) {
+    const Eigen::Vector3d to_light = hard->direction_at(t_s);
+    // Everything drawn so far is horizontal (belt, rails, floor, a board lying on
+    // the belt): lit at the light's elevation. The texture holds unit brightness.
+    const double belt_lit = hard->ambient + (1.0 - hard->ambient) * to_light.z();
+    cv::Mat lut(1, 256, CV_8U);
+    for (int i = 0; i < 256; ++i) lut.at<std::uint8_t>(i) = sat(i * belt_lit);
+    cv::LUT(out, lut, out);
+    // All shadows before any fruit: a shadow falls on the belt, never over a fruit.
+    render_cast_shadows(out, T_base_camera, fruits, centres, to_light, hard->ambient / belt_lit);
+    // No soft contact shadow pushed along the light: the cast shadow is that shadow.
+    light = {to_light, static_cast<float>(hard->ambient), static_cast<float>(1.0 - hard->ambient), 0.0};
+  }
+  for (const auto& [dist, i] : order) render_fruit(out, T_base_camera, fruits[i], centres[i], truth, light);
   finish_frame(out, scene_.lighting.gain_at(t_s), frame_index, blur_vector_px(T_base_flange));
 }
 

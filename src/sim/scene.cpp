@@ -104,11 +104,29 @@ FruitPopulationSpec read_fruit(const YamlMap& m, bool is_static) {
   return f;
 }
 
+HardLightSpec read_hard_light(const YamlMap& m) {
+  HardLightSpec h;
+  h.azimuth_deg = m.number("azimuth_deg", -360.0, 360.0);
+  h.elevation_deg = m.number("elevation_deg", 10.0, 90.0);
+  h.ambient = m.number_or("ambient", h.ambient, 0.0, 0.9);
+  h.azimuth_sweep_deg = m.number_or("azimuth_sweep_deg", h.azimuth_sweep_deg, 0.0, 180.0);
+  h.elevation_sweep_deg = m.number_or("elevation_sweep_deg", h.elevation_sweep_deg, 0.0, 80.0);
+  // Below 10° the cast shadows run off the belt and the light grazes it.
+  if (h.elevation_deg - h.elevation_sweep_deg < 10.0 || h.elevation_deg + h.elevation_sweep_deg > 90.0)
+    m.fail("elevation_sweep_deg", fmt::format("elevation_deg ± elevation_sweep_deg must stay within [10, 90] deg, "
+                                              "got {} ± {} deg", h.elevation_deg, h.elevation_sweep_deg));
+  h.sweep_period_s = m.number_or("sweep_period_s", h.sweep_period_s, 0.1, 1e6);
+  m.finish();
+  return h;
+}
+
 LightingSpec read_lighting(const YamlMap& m) {
   LightingSpec l;
   l.base_gain = m.number_or("base_gain", l.base_gain, 0.05, 4.0);
   l.variation_amplitude = m.number_or("variation_amplitude", l.variation_amplitude, 0.0, 0.9);
   l.variation_period_s = m.number_or("variation_period_s", l.variation_period_s, 0.1, 1e6);
+  if (m.has("hard_light")) l.hard_light = read_hard_light(m.map("hard_light"));
+  else m.mark_read("hard_light");
   m.finish();
   return l;
 }
@@ -170,6 +188,13 @@ BinSpec read_bin(const YamlMap& m) {
 
 double LightingSpec::gain_at(double t_s) const {
   return base_gain * (1.0 + variation_amplitude * std::sin(2.0 * M_PI * t_s / variation_period_s));
+}
+
+Eigen::Vector3d HardLightSpec::direction_at(double t_s) const {
+  const double phase = std::sin(2.0 * M_PI * t_s / sweep_period_s);
+  const double az = (azimuth_deg + azimuth_sweep_deg * phase) * M_PI / 180.0;
+  const double el = (elevation_deg + elevation_sweep_deg * phase) * M_PI / 180.0;
+  return {std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el)};
 }
 
 Eigen::Vector3d CheckerboardSpec::corner_base_m(int i, int j) const {

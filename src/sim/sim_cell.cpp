@@ -4,8 +4,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <functional>
 #include <mutex>
 #include <random>
+#include <thread>
 
 #include "softpick/core/errors.hpp"
 #include "softpick/gripper/sim_valve.hpp"
@@ -268,6 +270,97 @@ std::unique_ptr<Camera> SimCell::make_camera() {
   camera_options.max_fps = camera_max_fps_;
   camera_options.delivery_latency_s = camera_latency_s_;
   return std::make_unique<SimCamera>(scene_, seed_, std::move(src), std::move(camera_options));
+}
+
+namespace {
+
+// The stereo rig's view of the cell: what the fingers hold or close on, as the
+// gripper sees it, rendered outside the cell's lock.
+class SimStereoCamera final : public StereoCamera {
+ public:
+  using Snapshot = std::function<std::optional<double>(HeldFruitState&)>;
+  SimStereoCamera(StereoRigSpec spec, double max_fps, Snapshot snapshot)
+      : renderer_(std::move(spec)), period_(1.0 / std::max(max_fps, 0.1)), snapshot_(std::move(snapshot)) {}
+
+  std::optional<StereoFrame> grab(double timeout_s) override {
+    // Pace like a camera: a pair every period, or none within the timeout.
+    const auto now = std::chrono::steady_clock::now();
+    const auto due = last_ + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                 std::chrono::duration<double>(period_));
+    if (due > now) {
+      if (due - now > std::chrono::duration<double>(timeout_s)) {
+        std::this_thread::sleep_for(std::chrono::duration<double>(timeout_s));
+        return std::nullopt;
+      }
+      std::this_thread::sleep_until(due);
+    }
+    last_ = std::chrono::steady_clock::now();
+    HeldFruitState fruit;
+    const std::optional<double> t = snapshot_(fruit);
+    if (!t) throw HardwareError("sim stereo camera: the simulated cell is gone");
+    fruit.frame_index = index_;
+    StereoFrame f;
+    renderer_.render(fruit, f.left_bgr, f.right_bgr);
+    f.robot_time_s = *t;
+    f.index = index_++;
+    return f;
+  }
+  std::string describe() const override { return "simulated stereo rig on the gripper"; }
+
+ private:
+  StereoRigRenderer renderer_;
+  double period_;
+  Snapshot snapshot_;
+  std::chrono::steady_clock::time_point last_{};
+  std::uint64_t index_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<StereoCamera> SimCell::make_stereo_camera(StereoRigSpec spec, double max_fps) {
+  std::weak_ptr<Shared> weak = shared_;
+  spec.grasp_point_m = shared_->model.gripper().params().tool_length_m;
+  // Colours of the fruit seen near the fingers, by id: a held fruit has left the
+  // world (and its colour with it) but looks the same in the gripper.
+  auto colours = std::make_shared<std::map<int, ColourBgr>>();
+  auto snapshot = [weak, colours](HeldFruitState& out) -> std::optional<double> {
+    const auto s = weak.lock();
+    if (!s) return std::nullopt;
+    std::lock_guard lock(s->mu);
+    if (!s->controller) return std::nullopt;
+    const double t = s->model.time_s();
+    const Eigen::Isometry3d flange = s->controller->flange_pose_at(t);
+    const SoftGripper& gripper = s->model.gripper();
+    const Eigen::Vector3d grasp_point = flange * Eigen::Vector3d(0, 0, gripper.params().tool_length_m);
+    std::optional<GraspCandidate> fruit;
+    if (gripper.held()) {
+      fruit = gripper.held()->fruit;
+      fruit->centre_m = gripper.held()->centre_m;
+    } else {
+      double best = 0.05;
+      for (const Fruit& f : s->model.world().fruits()) {
+        const double d = (f.position_m - grasp_point).norm();
+        if (d < best) {
+          best = d;
+          fruit = GraspCandidate{static_cast<int>(f.id), f.position_m, f.diameter_mm * 1e-3, 2 * f.semi_axes_m.z()};
+          (*colours)[static_cast<int>(f.id)] = f.colour_bgr;
+        }
+      }
+    }
+    if (!fruit) {
+      out.centre_offset_m = Eigen::Vector3d(0, 0, 1.0);  // nothing in the fingers: out of the rig's view
+      return t;
+    }
+    out.diameter_m = fruit->diameter_m;
+    out.height_m = fruit->height_m;
+    const auto c = colours->find(fruit->fruit_id);
+    if (c != colours->end()) out.colour_bgr = c->second;
+    out.texture_seed = static_cast<std::uint32_t>(fruit->fruit_id);
+    out.centre_offset_m = flange.inverse() * fruit->centre_m - Eigen::Vector3d(0, 0, gripper.params().tool_length_m);
+    out.squeeze_mm = squeeze_mm_at_pressure(gripper, fruit->diameter_m, gripper.pressure_kpa_at(t));
+    return t;
+  };
+  return std::make_unique<SimStereoCamera>(std::move(spec), max_fps, std::move(snapshot));
 }
 
 }  // namespace softpick::sim

@@ -35,10 +35,10 @@ double solidity(const std::vector<cv::Point>& contour) {
   return std::clamp(cv::contourArea(contour) / hull_area, 0.0, 1.0);
 }
 
-std::vector<cv::Point> largest_contour(const cv::Mat& mask8, cv::Point offset) {
+std::vector<cv::Point> largest_contour(const cv::Mat& mask8, cv::Point offset, int approximation) {
   thread_local std::vector<std::vector<cv::Point>> contours;
   contours.clear();
-  cv::findContours(mask8, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE, offset);
+  cv::findContours(mask8, contours, cv::RETR_EXTERNAL, approximation, offset);
   if (contours.empty()) return {};
   auto best = std::max_element(contours.begin(), contours.end(), [](const auto& a, const auto& b) {
     return std::abs(cv::contourArea(a)) < std::abs(cv::contourArea(b));

@@ -1,6 +1,7 @@
 #pragma once
 // Private helpers shared by the detectors (not part of the public API).
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
@@ -18,7 +19,8 @@ void require_odd_kernel(int k, const char* who, const char* name);
 double solidity(const std::vector<cv::Point>& contour);
 
 /// Largest external contour of a binary mask, shifted by `offset`; empty if none.
-std::vector<cv::Point> largest_contour(const cv::Mat& mask8, cv::Point offset);
+/// `approximation` is findContours' (CHAIN_APPROX_NONE: every outline pixel).
+std::vector<cv::Point> largest_contour(const cv::Mat& mask8, cv::Point offset, int approximation = cv::CHAIN_APPROX_SIMPLE);
 
 /// Area [px] and bounding box of every label of an 8-connected label image (CV_32S,
 /// labels 0..n-1, 0 = background); index 0 is left empty. OpenCV 4.6's

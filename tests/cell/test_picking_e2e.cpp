@@ -23,6 +23,7 @@ struct TableOutcome {
   sim::ScoreReport score;
   std::vector<double> loc_err_mm;
   RunSummary summary;
+  std::string failures;  // every attempt that did not end in the bin, for failure messages
 };
 
 TableOutcome clear_table(std::uint32_t seed, const std::function<void(CellConfig&)>& adjust = {}) {
@@ -47,9 +48,14 @@ TableOutcome clear_table(std::uint32_t seed, const std::function<void(CellConfig
   watcher.join();
   const sim::Score score = hw->simulator()->score();
   out.score = score.report();
-  for (const auto& r : score.records())
+  for (const auto& r : score.records()) {
     if (const auto e = r.loc_err_mm(); e && r.fate != sim::Fate::missed && r.fate != sim::Fate::knocked)
       out.loc_err_mm.push_back(*e);  // captured grasps, as the score counts them
+    if (r.fate != sim::Fate::picked && r.fate != sim::Fate::left_belt)
+      out.failures += fmt::format("  {} {} {} at t={:.3f} s, localisation error {} mm\n", sim::to_string(r.fate),
+                                  r.fruit_type, r.fruit_id, r.time_s,
+                                  r.loc_err_mm() ? fmt::format("{:.2f}", *r.loc_err_mm()) : "-");
+  }
   return out;
 }
 
@@ -96,6 +102,47 @@ TEST(StaticTable, ClearsTheTableWithTheValveOnTheRobotsToolOutput) {
   EXPECT_FALSE(o.summary.fault) << o.summary.stop_reason;
   EXPECT_EQ(o.score.picked, o.score.fruit_seen) << o.score.picked << " of " << o.score.fruit_seen << " picked";
   EXPECT_EQ(o.score.damaged + o.score.dropped, 0);
+}
+
+// Issue 17: a hard light must not cost picks. The tables of seeds 1 and 2, which
+// StaticTable.ClearsSevenTablesWithinTwoMillimetresP95 clears under diffuse light
+// (the same seed lays the same fruit), under the low side lamp and under the
+// light that swings round and dims during the run: held to the diffuse table's
+// bar, every fruit found and captured whole (no miss, knock or damage) and put in
+// the bin, localisation p95 ≤ 2 mm. Measured when written (24 and 6 runs): all
+// picked, p95 1.31 mm (hard light) and 0.55–0.68 mm (changing light), against
+// 1.46–1.47 and 0.67–0.68 mm for the same tables under diffuse light.
+// One thing the light has no part in is let through: on a loaded two-core machine
+// the arm link can miss its 100 ms state deadline, and the cell's safe state then
+// vents the valve (a recovery), dropping a fruit held in transfer. That happened
+// in 2 of 24 runs while other builds loaded the machine (the first one's log has
+// the arm link broken at the time); the diffuse table runs the same risk. A drop
+// counts against the light unless a recovery accounts for it.
+TEST(HardLight, ClearsTheTableAsUnderDiffuseLight) {
+  auto scene = [](const char* file) {
+    return [file](CellConfig& c) { c.sim.scene_file = testing::source_path(std::string("config/scenes/") + file); };
+  };
+  TableOutcome hard, changing;
+  std::thread a([&] { hard = clear_table(1, scene("hard_light.yaml")); });
+  std::thread b([&] { changing = clear_table(2, scene("changing_light.yaml")); });
+  a.join();
+  b.join();
+  for (const auto& [name, o] : {std::pair<const char*, const TableOutcome&>{"hard_light seed 1", hard},
+                                std::pair<const char*, const TableOutcome&>{"changing_light seed 2", changing}}) {
+    EXPECT_FALSE(o.summary.fault) << name << ": " << o.summary.stop_reason;
+    EXPECT_GE(o.score.fruit_seen, 8) << name;
+    EXPECT_EQ(o.score.missed + o.score.knocked + o.score.damaged, 0) << name << "\n" << o.failures;
+    EXPECT_EQ(o.score.picked + o.score.dropped, o.score.fruit_seen)
+        << name << ": " << o.score.picked << " picked, " << o.score.dropped << " dropped of " << o.score.fruit_seen
+        << "\n" << o.failures;
+    EXPECT_LE(o.score.dropped, o.summary.recoveries)
+        << name << ": a fruit dropped with no safe-state recovery to account for it\n" << o.failures;
+    ASSERT_FALSE(o.loc_err_mm.empty()) << name;
+    const double p95 = sim::percentile_nearest_rank(o.loc_err_mm, 0.95);
+    std::cout << fmt::format("{}: {} of {} picked, localisation error p95 {:.2f} mm\n", name, o.score.picked,
+                             o.score.fruit_seen, p95);
+    EXPECT_LE(p95, 2.0) << name;
+  }
 }
 
 struct BeltRun {

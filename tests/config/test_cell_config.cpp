@@ -20,6 +20,15 @@ std::string sim_yaml() {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
+// The shipped sim config without its (last) monitor: section, for tests that write their own.
+std::string sim_without_monitor() {
+  std::string s = sim_yaml();
+  const auto at = s.find("\nmonitor:\n");
+  EXPECT_NE(at, std::string::npos) << "config/sim.yaml has no monitor: section";
+  if (at != std::string::npos) s.erase(at + 1);
+  return s;
+}
+
 // Replaces the first occurrence of `from` in the shipped sim config.
 std::string sim_with(const std::string& from, const std::string& to) {
   std::string s = sim_yaml();
@@ -200,15 +209,15 @@ INSTANTIATE_TEST_SUITE_P(
                   sim_with("  dashboard_timeout_s: 1.0", "  dashboard_timeout_s: 1.0\n  unlock_estop: true"),
                   "recovery.unlock_estop", "unknown key", "unlock_estop: true"},
         BadConfig{"monitor without a stereo calibration",
-                  sim_yaml() + "\nmonitor:\n  enabled: true\n  hand_stereo_file: hs.yaml\n", "monitor.stereo_file",
+                  sim_without_monitor() + "\nmonitor:\n  enabled: true\n  hand_stereo_file: hs.yaml\n", "monitor.stereo_file",
                   "expected the stereo calibration file", ""},
         BadConfig{"monitor thresholds inverted",
-                  sim_yaml() + "\nmonitor:\n  rectified: true\n  focal_px: 500\n  baseline_m: 0.06\n  "
+                  sim_without_monitor() + "\nmonitor:\n  rectified: true\n  focal_px: 500\n  baseline_m: 0.06\n  "
                                "ease_at_mm: 3\n  abort_at_mm: 2\n",
                   "monitor.abort_at_mm", "must exceed ease_at_mm (3 mm), got 2 mm", ""},
-        BadConfig{"monitor matcher unknown", sim_yaml() + "\nmonitor:\n  matcher: census\n", "monitor.matcher",
+        BadConfig{"monitor matcher unknown", sim_without_monitor() + "\nmonitor:\n  matcher: census\n", "monitor.matcher",
                   "expected one of bm, sgbm, got 'census'", "matcher: census"},
-        BadConfig{"monitor even block", sim_yaml() + "\nmonitor:\n  block_size_px: 10\n", "monitor.block_size_px",
+        BadConfig{"monitor even block", sim_without_monitor() + "\nmonitor:\n  block_size_px: 10\n", "monitor.block_size_px",
                   "must be odd, got 10", ""},
         BadConfig{"syntax error", sim_with("  threshold:\n", "  threshold: [\n"), "", "YAML syntax error", ""},
         BadConfig{"empty file", "", "", "file is empty", ""},
@@ -225,7 +234,7 @@ TEST(CellConfig, MonitorSectionIsOptionalAndReadWhenGiven) {
   TempDir dir;
   dir.write("hand_stereo.yaml", "");
   const auto c = load_cell_config(dir.write(
-      "cell.yaml", sim_yaml() + "\nmonitor:\n  enabled: true\n  source: folders\n  left: l\n  right: r\n"
+      "cell.yaml", sim_without_monitor() + "\nmonitor:\n  enabled: true\n  source: folders\n  left: l\n  right: r\n"
                                 "  rectified: true\n  focal_px: 420\n  baseline_m: 0.06\n  cx_offset_px: 2\n"
                                 "  hand_stereo_file: hand_stereo.yaml\n  roi_px: [10, 20, 100, 90]\n"
                                 "  ease_at_mm: 1.5\n  abort_at_mm: 3.5\n  matcher: sgbm\n"));

@@ -191,5 +191,90 @@ TEST(Renderer, LightingGainFollowsTheScene) {
   EXPECT_NEAR(bright / dark, 1.3 / 0.7, 0.03);
 }
 
+// ---- the hard directional light ----------------------------------------------------
+
+/// Mean BGR of a 5×5 patch around the true pixel of a base-frame point.
+cv::Vec3d patch_at(const cv::Mat& img, const Scene& s, const Eigen::Isometry3d& T_base_flange,
+                   const Eigen::Vector3d& p) {
+  const Eigen::Vector2d px = true_pixel(s, T_base_flange, p);
+  const cv::Rect r(static_cast<int>(std::lround(px.x())) - 2, static_cast<int>(std::lround(px.y())) - 2, 5, 5);
+  const cv::Scalar m = cv::mean(img(r));
+  return {m[0], m[1], m[2]};
+}
+
+/// The static table, empty, without noise or gain changes, with one 70 mm orange
+/// resting at the look pose's centre (its centre 35 mm above the belt).
+Scene single_fruit_table() {
+  Scene s = scene("static_table");
+  s.fruit.count = 0;
+  s.distractors = {};
+  s.camera.noise_sigma = 0;
+  s.lighting.variation_amplitude = 0;
+  return s;
+}
+const Eigen::Vector3d kFruitCentre(0.0, -0.40, 0.035);
+
+TEST(Renderer, HardLightShadesTheFarSideAndCastsAShadowAwayFromTheLight) {
+  Scene s = single_fruit_table();
+  const Scene diffuse = s;
+  s.lighting.hard_light = HardLightSpec{.azimuth_deg = 0, .elevation_deg = 30, .ambient = 0.1};  // towards +x
+  const double belt_lit = 0.1 + 0.9 * 0.5;  // ambient + (1 − ambient)·sin 30°
+  World w(s, 1), wd(diffuse, 1);
+  w.add_fruit(sphere(70, kFruitCentre));
+  wd.add_fruit(sphere(70, kFruitCentre));
+  Renderer r(s, 1), rd(diffuse, 1);
+  RenderTruth truth, truth_diffuse;
+  const cv::Mat img = r.render(w, kLook, 0.0, 0, &truth), img_diffuse = rd.render(wd, kLook, 0.0, 0, &truth_diffuse);
+  // The light changes the pixels, not where the fruit is.
+  EXPECT_EQ(cv::norm(truth.fruit_id, truth_diffuse.fruit_id, cv::NORM_INF), 0.0);
+
+  // The fruit: the point whose normal faces the light (n = l) gets all of it, the
+  // point facing away at 60° from the top only the ambient share (orange R = 240).
+  const double r_m = 0.035;
+  const Eigen::Vector3d lit = kFruitCentre + r_m * Eigen::Vector3d(std::sqrt(3.0) / 2, 0, 0.5);
+  const Eigen::Vector3d dark = kFruitCentre + r_m * Eigen::Vector3d(-std::sqrt(3.0) / 2, 0, 0.5);
+  EXPECT_GT(patch_at(img, s, kLook, lit)[2], 225.0);
+  EXPECT_NEAR(patch_at(img, s, kLook, dark)[2], 0.1 * 240, 4.0);
+
+  // The belt: lit at 30° it has belt_lit of the diffuse table's brightness, and in
+  // the cast shadow (centred 35 mm / tan 30° = 61 mm from the fruit, away from
+  // the light, 70 mm long each way along it) only the ambient share.
+  const Eigen::Vector3d lit_belt(0.09, -0.40, 0.0), shadow(-0.09, -0.40, 0.0);
+  auto green_ratio = [&](const Eigen::Vector3d& p) {  // hard light over diffuse, green channel
+    return patch_at(img, s, kLook, p)[1] / patch_at(img_diffuse, s, kLook, p)[1];
+  };
+  EXPECT_NEAR(green_ratio(lit_belt), belt_lit, 0.02);
+  EXPECT_NEAR(green_ratio(shadow), 0.1, 0.02);
+  // Across the light, beside the fruit, no shadow.
+  const Eigen::Vector3d beside(0.0, -0.45, 0.0);
+  EXPECT_NEAR(green_ratio(beside), belt_lit, 0.02);
+}
+
+TEST(Renderer, HardLightFollowsItsSweep) {
+  const HardLightSpec h{.azimuth_deg = 90, .elevation_deg = 40, .ambient = 0.1, .azimuth_sweep_deg = 90,
+                        .elevation_sweep_deg = 15, .sweep_period_s = 20};
+  auto angles = [&](double t) {
+    const Eigen::Vector3d l = h.direction_at(t);
+    EXPECT_NEAR(l.norm(), 1.0, 1e-12);
+    return Eigen::Vector2d(std::atan2(l.y(), l.x()) * 180 / M_PI, std::asin(l.z()) * 180 / M_PI);
+  };
+  EXPECT_NEAR((angles(0) - Eigen::Vector2d(90, 40)).norm(), 0, 1e-9);
+  EXPECT_NEAR((angles(5) - Eigen::Vector2d(180, 55)).norm(), 0, 1e-9);
+  EXPECT_NEAR((angles(15) - Eigen::Vector2d(0, 25)).norm(), 0, 1e-9);
+
+  // The shadow turns with the light: towards −y at t = 0 (light across the belt
+  // from +y, 40°), towards −x at t = 15 s (light along +x, 25°).
+  Scene s = single_fruit_table();
+  s.lighting.hard_light = h;
+  World w(s, 1);
+  w.add_fruit(sphere(70, kFruitCentre));
+  Renderer r(s, 1);
+  const cv::Mat at0 = r.render(w, kLook, 0.0), at15 = r.render(w, kLook, 15.0);
+  const Eigen::Vector3d minus_y = kFruitCentre + Eigen::Vector3d(0, -0.06, -0.035);
+  const Eigen::Vector3d minus_x = kFruitCentre + Eigen::Vector3d(-0.08, 0, -0.035);
+  EXPECT_LT(patch_at(at0, s, kLook, minus_y)[1], 0.3 * patch_at(at15, s, kLook, minus_y)[1]);
+  EXPECT_LT(patch_at(at15, s, kLook, minus_x)[1], 0.3 * patch_at(at0, s, kLook, minus_x)[1]);
+}
+
 }  // namespace
 }  // namespace softpick::sim

@@ -20,7 +20,8 @@ std::filesystem::path scene_path(const std::string& name) {
 }
 
 TEST(SceneFile, EveryShippedSceneLoadsWithTheTrueCamera) {
-  for (const char* name : {"static_table", "slow_belt", "fast_belt", "crowded_belt", "calibration"}) {
+  for (const char* name :
+       {"static_table", "slow_belt", "fast_belt", "crowded_belt", "calibration", "hard_light", "changing_light"}) {
     SCOPED_TRACE(name);
     const Scene s = load_scene(scene_path(name));
     EXPECT_EQ(s.name, name);
@@ -61,6 +62,23 @@ int line_of(const std::string& text, const std::string& needle) {
   return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n'));
 }
 
+/// Loading `file` throws a ConfigError naming it, `key` and `needle`, and the line
+/// when `line` > 0.
+void expect_scene_error(const std::filesystem::path& file, const std::string& key, const std::string& needle,
+                        int line = 0) {
+  try {
+    load_scene(file);
+    ADD_FAILURE() << "no error for " << key;
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.file(), file.string());
+    EXPECT_EQ(e.key(), key) << e.what();
+    if (line > 0) {
+      EXPECT_EQ(e.line(), line) << e.what();
+    }
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+  }
+}
+
 TEST(SceneFile, MalformedFilesNameFileKeyAndLine) {
   testing::TempDir dir;
   std::ifstream in(scene_path("slow_belt"));
@@ -96,15 +114,7 @@ TEST(SceneFile, MalformedFilesNameFileKeyAndLine) {
     SCOPED_TRACE(c.key);
     const std::string text = replace(good, c.from, c.to);
     const auto file = dir.write("bad" + std::to_string(i) + ".yaml", text);
-    try {
-      load_scene(file);
-      ADD_FAILURE() << "no error for " << c.key;
-    } catch (const ConfigError& e) {
-      EXPECT_EQ(e.file(), file.string());
-      EXPECT_EQ(e.key(), c.key) << e.what();
-      EXPECT_EQ(e.line(), line_of(text, c.line_needle)) << e.what();
-      EXPECT_NE(std::string(e.what()).find(c.needle_in_message), std::string::npos) << e.what();
-    }
+    expect_scene_error(file, c.key, c.needle_in_message, line_of(text, c.line_needle));
   }
   EXPECT_THROW(load_scene(dir / "missing.yaml"), ConfigError);
   // A camera file that is not there is named.
@@ -114,6 +124,45 @@ TEST(SceneFile, MalformedFilesNameFileKeyAndLine) {
     ADD_FAILURE() << "no error for a missing camera file";
   } catch (const ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("no_such_camera.yaml"), std::string::npos) << e.what();
+  }
+}
+
+TEST(SceneFile, HardLightIsOptionalAndChecked) {
+  for (const char* name : {"static_table", "slow_belt", "fast_belt", "crowded_belt", "calibration"})
+    EXPECT_FALSE(load_scene(scene_path(name)).lighting.hard_light.has_value()) << name;
+  const Scene hard = load_scene(scene_path("hard_light"));
+  ASSERT_TRUE(hard.lighting.hard_light.has_value());
+  EXPECT_DOUBLE_EQ(hard.lighting.hard_light->elevation_deg, 30);
+  EXPECT_DOUBLE_EQ(hard.lighting.hard_light->ambient, 0.08);
+  EXPECT_DOUBLE_EQ(hard.lighting.hard_light->azimuth_sweep_deg, 0);
+  EXPECT_TRUE(hard.is_static());
+  const Scene changing = load_scene(scene_path("changing_light"));
+  ASSERT_TRUE(changing.lighting.hard_light.has_value());
+  EXPECT_GT(changing.lighting.hard_light->azimuth_sweep_deg, 0);
+  EXPECT_GT(changing.lighting.variation_amplitude, 0);
+
+  testing::TempDir dir;
+  std::ifstream in(scene_path("hard_light"));
+  const std::string shipped((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // The copies live elsewhere: point them at the scenes' shared camera file.
+  const std::string cameras = (std::filesystem::path(SOFTPICK_SOURCE_DIR) / "config/scenes/cameras/").string();
+  const std::string good = replace(shipped, "camera_file: cameras/", "camera_file: " + cameras);
+  ASSERT_NO_THROW(load_scene(dir.write("good.yaml", good)));
+  struct Case {
+    std::string from, to, key, needle_in_message;
+  };
+  const std::vector<Case> cases{
+      {"    elevation_deg: 30", "    elevation_deg: 5", "lighting.hard_light.elevation_deg", "[10, 90]"},
+      {"    elevation_deg: 30", "    elevation_deg: 30\n    elevation_sweep_deg: 25",
+       "lighting.hard_light.elevation_sweep_deg", "within [10, 90]"},
+      {"    ambient: 0.08", "    ambient: 0.08\n    ambiant: 0.2", "lighting.hard_light.ambiant", "unknown key"},
+      {"    azimuth_deg: 150", "    azimuth: 150", "lighting.hard_light.azimuth_deg", "missing"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const auto& c = cases[i];
+    SCOPED_TRACE(c.key);
+    expect_scene_error(dir.write("bad" + std::to_string(i) + ".yaml", replace(good, c.from, c.to)), c.key,
+                       c.needle_in_message);
   }
 }
 

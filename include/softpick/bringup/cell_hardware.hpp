@@ -23,6 +23,8 @@
 #include "softpick/arm/pose_history.hpp"
 #include "softpick/arm/script_uploader.hpp"
 #include "softpick/camera/camera.hpp"
+#include "softpick/camera/stereo_camera.hpp"
+#include "softpick/cell/grasp_feedback.hpp"
 #include "softpick/config/cell_config.hpp"
 #include "softpick/gripper/valve.hpp"
 
@@ -60,6 +62,10 @@ class CellHardware {
   /// The arm's recent poses (fed from its state stream from creation on), for
   /// pairing frames with the pose at their capture instant.
   const PoseHistory& pose_history() const noexcept { return *history_; }
+  /// The grasp's feedback stage: the stereo deformation monitor when the config's
+  /// monitor: section enables it (its stereo pair from the simulated cell, two
+  /// cameras or two folders), else nullptr (PickingCell then uses none).
+  GraspFeedback* feedback() noexcept { return feedback_.get(); }
   /// The in-process simulated cell, or nullptr on a real cell or an external sim.
   /// For the ground-truth score and fault injection only — never for control.
   sim::SimCell* simulator() noexcept { return sim_.get(); }
@@ -75,6 +81,8 @@ class CellHardware {
   std::unique_ptr<Valve> valve_;
   std::unique_ptr<PoseHistory> history_;
   std::unique_ptr<Camera> camera_;
+  std::unique_ptr<StereoCamera> stereo_;
+  std::unique_ptr<GraspFeedback> feedback_;  // uses stereo_: destroyed first
   std::unique_ptr<PoseHistoryRecorder> recorder_;
 };
 

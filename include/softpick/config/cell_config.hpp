@@ -16,6 +16,7 @@
 #include "softpick/camera/camera_config.hpp"
 #include "softpick/core/pose.hpp"
 #include "softpick/gripper/valve_config.hpp"
+#include "softpick/monitor/monitor_config.hpp"
 #include "softpick/vision/detector.hpp"
 #include "softpick/vision/fruit_localizer.hpp"
 
@@ -113,12 +114,19 @@ struct CellConfig {
   UrPose look_pose{0.0, -0.4, 0.45, 3.14159265358979, 0.0, 0.0};  ///< where the camera looks at the belt
   PickingConfig picking;
   RecoveryConfig recovery;
+  MonitorConfig monitor;  ///< the optional stereo deformation monitor (feedback stage)
   SimConfig sim;  ///< used only with arm.link: sim
 };
 
+/// Whether load_cell_config loads the colour model vision.colour_model_file names
+/// (skip: only its path is kept, for `softpick detect --learn`, which writes it).
+enum class ColourModelLoading { load, skip };
+
 /// Loads and validates a cell config. Throws ConfigError (file, line, key,
-/// expected/got) on any problem.
-CellConfig load_cell_config(const std::filesystem::path& path);
+/// expected/got) on any problem, CalibrationError for a colour model file that
+/// is missing or malformed.
+CellConfig load_cell_config(const std::filesystem::path& path,
+                            ColourModelLoading colour_model = ColourModelLoading::load);
 
 /// The config used when none is given: config/sim.yaml next to the binary's source tree.
 std::filesystem::path default_config_path();

@@ -27,6 +27,9 @@ class YamlMap {
   YamlMap(YAML::Node node, std::string file, std::string prefix, YamlFileKind kind);
 
   bool has(const std::string& key) const;
+  /// The keys of this map in file order, for maps whose keys are data (file
+  /// names, class names). Reading them marks none as read.
+  std::vector<std::string> keys() const;
 
   double number(const std::string& key, double min = -std::numeric_limits<double>::infinity(),
                 double max = std::numeric_limits<double>::infinity()) const;

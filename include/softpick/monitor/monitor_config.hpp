@@ -32,7 +32,8 @@ struct MonitorConfig {
   double abort_at_mm = 4.0;  ///< indentation at which the grasp is aborted and vented
   double min_ease_interval_s = 0.25;
   std::string matcher = "bm";  ///< bm (Konolige block matching) or sgbm
-  int num_disparities_px = 64;
+  int min_disparity_px = 0;     ///< the search starts here: the fruit's nearest plausible depth sets it
+  int num_disparities_px = 64;  ///< and spans this many (a multiple of 16)
   int block_size_px = 11;
   int grid_step_px = 6;
   std::filesystem::path measures_file;  ///< per-frame measures (JSON lines); empty: none

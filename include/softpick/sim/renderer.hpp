@@ -13,7 +13,10 @@
 // Image content: textured green belt with grey side rails and floor beyond it,
 // distractors, the checkerboard (anti-aliased, so cv::findChessboardCorners and
 // cornerSubPix find its corners at their true projections), shaded fruit with a
-// specular highlight and a soft contact shadow, the scene's lighting gain at t,
+// specular highlight and a soft contact shadow, with the scene's hard light (when
+// it has one) the fruit's terminator and their shadows cast on the belt along
+// the light (exact per pixel on the belt plane; fruit cast no shadow on other
+// fruit), the scene's lighting gain at t,
 // motion blur along the belt's image direction of length speed × exposure (applied
 // to the whole frame: the belt fills the view), and Gaussian sensor noise drawn
 // from a table with a per-frame offset seeded by (seed, frame index).
@@ -74,8 +77,21 @@ class Renderer {
  private:
   void render_belt(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, double travel_m);
   void render_checkerboard(cv::Mat& img, const Eigen::Isometry3d& T_base_camera);
+  /// How a fruit is lit: shading ambient + direct·max(0, n·l) with l towards the
+  /// key light, and how far (× the fruit's half-height, away from the light) its
+  /// soft contact shadow is pushed. The defaults are the diffuse scenes' light.
+  struct FruitLighting {
+    Eigen::Vector3d to_light;
+    float ambient = 0.30f, direct = 0.70f;
+    double contact_shadow_shift = 0.35;
+  };
   void render_fruit(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, const Fruit& f,
-                    const Eigen::Vector3d& centre_base_m, RenderTruth* truth);
+                    const Eigen::Vector3d& centre_base_m, RenderTruth* truth, const FruitLighting& light);
+  /// The hard light's shadows of every fruit on the belt plane, darkening the
+  /// belt to `shadow_factor` of its lit brightness where any fruit blocks the light.
+  void render_cast_shadows(cv::Mat& img, const Eigen::Isometry3d& T_base_camera, std::span<const Fruit> fruits,
+                           const std::vector<Eigen::Vector3d>& centres_base_m, const Eigen::Vector3d& to_light,
+                           double shadow_factor);
   bool pixel_box(const Eigen::Isometry3d& T_camera_base, const std::vector<Eigen::Vector3d>& corners_base,
                  cv::Rect& box) const;
   /// Pixel of a camera-frame point inside the field of view, else nullopt.
@@ -101,6 +117,8 @@ class Renderer {
   /// Per-row scratch of render_fruit: premultiplied colour, coverage, and whether
   /// the ray hits the surface (1) or only the antialiased rim (0).
   std::vector<std::int32_t> shadow_row_;  ///< per-row darkening factors of a contact shadow (×256)
+  cv::Mat cast_cover_;                  ///< CV_8U: how much of the hard light a belt pixel misses (0–255)
+  std::vector<float> shadow_cover_row_; ///< per-row scratch of render_cast_shadows: coverage in [0, 1]
   std::vector<float> fruit_row_c0_, fruit_row_c1_, fruit_row_c2_, fruit_row_alpha_, fruit_row_hit_;
 };
 

@@ -68,10 +68,32 @@ struct FruitPopulationSpec {
   double touching_probability = 0.1;
 };
 
+/// One hard directional light (the sun through a skylight, a single lamp at the
+/// side of the belt): surfaces facing it are lit, the rest gets only the ambient
+/// share, so a fruit shows a terminator and casts a shadow on the belt along the
+/// light. Brightness of a surface with unit normal n, before the camera gain:
+/// ambient + (1 − ambient)·max(0, n·l), l the unit vector towards the light (the
+/// belt, n = +z, gets ambient + (1 − ambient)·sin(elevation); base_gain plays the
+/// camera's exposure). The light may move during the run: both angles follow
+/// angle(t) = angle + sweep·sin(2π t / sweep_period_s).
+struct HardLightSpec {
+  double azimuth_deg = 0;              ///< towards the light in base xy, from +x towards +y
+  double elevation_deg = 30;           ///< above the belt plane; with the sweep within [10, 90]
+  double ambient = 0.15;               ///< share reaching surfaces facing away, [0, 0.9]
+  double azimuth_sweep_deg = 0;        ///< amplitude of the azimuth's sweep, [0, 180]
+  double elevation_sweep_deg = 0;      ///< amplitude of the elevation's sweep
+  double sweep_period_s = 60;          ///< > 0
+  /// Unit vector towards the light at time t_s (base frame).
+  Eigen::Vector3d direction_at(double t_s) const;
+};
+
 struct LightingSpec {
   double base_gain = 1.0;              ///< multiplies every pixel, (0, 4]
   double variation_amplitude = 0.0;    ///< gain = base·(1 + A·sin(2π t / period)), A in [0, 0.9]
   double variation_period_s = 60.0;    ///< > 0
+  /// Absent: the diffuse lighting every scene had before (a soft key light, no
+  /// cast shadows; the frames do not change when this is not given).
+  std::optional<HardLightSpec> hard_light;
   /// Gain at time t_s.
   double gain_at(double t_s) const;
 };

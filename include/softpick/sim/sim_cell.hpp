@@ -26,11 +26,13 @@
 #include <string>
 
 #include "softpick/camera/camera.hpp"
+#include "softpick/camera/stereo_camera.hpp"
 #include "softpick/gripper/valve.hpp"
 #include "softpick/sim/scene.hpp"
 #include "softpick/sim/score.hpp"
 #include "softpick/sim/sim_controller.hpp"
 #include "softpick/sim/soft_gripper.hpp"
+#include "softpick/sim/stereo_rig.hpp"
 #include "softpick/sim/world.hpp"
 
 namespace softpick::sim {
@@ -110,6 +112,12 @@ class SimCell {
   /// A valve (unconfigured) whose writes drive the gripper, stamped on the robot
   /// clock. It may outlive the cell: its writes then no longer reach a gripper.
   std::unique_ptr<Valve> make_valve(ValveSafeState safe_state = ValveSafeState::vent);
+  /// The stereo pair on the gripper (stereo_rig.hpp), for the deformation monitor:
+  /// each pair shows the fruit the fingers hold or close on (the nearest within
+  /// 5 cm of the grasp point) where it truly is relative to the gripper, squeezed
+  /// by FruitSqueezeModel at the gripper's pressure, at most max_fps pairs per
+  /// second. It may outlive the cell: grab() then throws HardwareError.
+  std::unique_ptr<StereoCamera> make_stereo_camera(StereoRigSpec spec = {}, double max_fps = 30);
 
   /// The score so far (thread-safe).
   Score score() const;

@@ -1,5 +1,7 @@
 #pragma once
 // One entry point for detection, so every command detects with the same settings.
+#include <filesystem>
+
 #include "softpick/vision/detection.hpp"
 
 namespace softpick {
@@ -8,6 +10,8 @@ struct DetectorSettings {
   DetectionMethod method = DetectionMethod::chroma;  ///< chroma works on real belts; threshold is the paper's
   ThresholdParams threshold;
   ChromaParams chroma;
+  /// Where chroma.colour_model was loaded from (vision.colour_model_file); empty: none.
+  std::filesystem::path colour_model_file;
 };
 
 /// Runs the configured method on a BGR frame. Throws InputError for an empty frame
