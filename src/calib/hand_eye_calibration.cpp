@@ -13,6 +13,7 @@
 #include "softpick/calib/intrinsics_calibration.hpp"
 #include "softpick/core/errors.hpp"
 #include "softpick/core/pose.hpp"
+#include "softpick/core/statistics.hpp"
 
 namespace softpick {
 namespace {
@@ -30,19 +31,7 @@ constexpr double kMinCornerNoisePx = 0.05;  // below this a PnP fit's residual i
 constexpr std::array<HandEyeMethod, 5> kAllMethods{HandEyeMethod::tsai, HandEyeMethod::park, HandEyeMethod::horaud,
                                                    HandEyeMethod::andreff, HandEyeMethod::daniilidis};
 
-template <typename T>
-std::vector<T> pick(const std::vector<T>& v, const std::vector<std::size_t>& idx) {
-  std::vector<T> out;
-  for (std::size_t i : idx) out.push_back(v[i]);
-  return out;
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
+using calib_detail::pick;
 
 struct Deviation {
   std::vector<double> mm, deg;

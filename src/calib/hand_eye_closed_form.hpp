@@ -10,6 +10,15 @@
 
 namespace softpick::calib_detail {
 
+/// The elements of `v` at `idx`, in that order (a fold, the views kept).
+template <typename T>
+std::vector<T> pick(const std::vector<T>& v, const std::vector<std::size_t>& idx) {
+  std::vector<T> out;
+  out.reserve(idx.size());
+  for (std::size_t i : idx) out.push_back(v[i]);
+  return out;
+}
+
 /// AX = XB motion pairs (i < j) whose relative flange rotation lies in the band.
 struct MotionPairs {
   std::vector<Eigen::Isometry3d> A;  ///< flange motions T_base_flange_i⁻¹ · T_base_flange_j

@@ -33,12 +33,7 @@ struct Accumulator {
   }
 };
 
-template <typename T>
-std::vector<T> pick(const std::vector<T>& v, const std::vector<std::size_t>& idx) {
-  std::vector<T> out;
-  for (std::size_t i : idx) out.push_back(v[i]);
-  return out;
-}
+using calib_detail::pick;
 
 }  // namespace
 
