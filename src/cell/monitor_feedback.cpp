@@ -67,8 +67,13 @@ void StereoMonitorFeedback::worker(int fruit_id, cv::Rect roi) {
       const auto pair = camera_.grab(settings_.frame_timeout_s);
       if (!pair) continue;
       const monitor::MonitorFrame frame = monitor.process(pair->left_bgr, pair->right_bgr, pair->robot_time_s);
-      std::lock_guard lock(mutex_);
-      ++frames_;
+      {
+        // Publish under the lock; log and write after it, so update() on the
+        // control thread never waits behind a disk write.
+        std::lock_guard lock(mutex_);
+        ++frames_;
+        if (frame.measures) latest_ = frame.measures;
+      }
       if (!frame.measures) {
         if (frame.mesh.vertices_m.empty() && !said_not_found) {
           spdlog::warn("stereo monitor: fruit {} not found in the stereo pair (region {}x{}+{}+{})", fruit_id,
@@ -77,7 +82,6 @@ void StereoMonitorFeedback::worker(int fruit_id, cv::Rect roi) {
         }
         continue;
       }
-      latest_ = frame.measures;
       if (measures) measures << fmt::format("{{\"fruit_id\":{},\"measures\":{}}}\n", fruit_id,
                                             monitor::measures_json(*frame.measures))
                              << std::flush;
