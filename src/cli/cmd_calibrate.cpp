@@ -246,26 +246,7 @@ int run_calibrate_stereo(const CalibrateOptions& o) {
   const StereoCalibrationResult s = calibrate_stereo(pairs, spec, kl.intrinsics, kr.intrinsics);
   std::cout << fmt::format("stereo: {} pairs, rms {:.4f} px, epipolar error {:.4f} px, baseline {:.2f} mm\n", pairs.size(),
                            s.rms_px, s.mean_epipolar_error_px, 1000 * s.baseline_m);
-  auto eigen_mat = [](const auto& m) {
-    cv::Mat out(static_cast<int>(m.rows()), static_cast<int>(m.cols()), CV_64F);
-    for (int r = 0; r < out.rows; ++r)
-      for (int c = 0; c < out.cols; ++c) out.at<double>(r, c) = m(r, c);
-    return out;
-  };
-  // OpenCV's stereo_calib sample layout, both cameras in one file.
-  replace_file_atomically(o.out, [&](const fs::path& temp) {
-    cv::FileStorage fsw(temp.string(), cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
-    if (!fsw.isOpened()) throw Error(fmt::format("{}: cannot write", o.out));
-    fsw << "image_width" << left_size.width << "image_height" << left_size.height;
-    fsw << "left_camera_matrix" << opencv_camera_matrix(s.left) << "left_distortion_coefficients"
-        << opencv_distortion(s.left).reshape(1, 5);
-    fsw << "right_camera_matrix" << opencv_camera_matrix(s.right) << "right_distortion_coefficients"
-        << opencv_distortion(s.right).reshape(1, 5);
-    fsw << "R" << eigen_mat(s.R) << "T" << eigen_mat(s.T_m) << "E" << eigen_mat(s.E) << "F" << eigen_mat(s.F);
-    fsw << "rms_px" << s.rms_px << "mean_epipolar_error_px" << s.mean_epipolar_error_px;
-    fsw << "R1" << s.R1 << "R2" << s.R2 << "P1" << s.P1 << "P2" << s.P2 << "Q" << s.Q;
-    fsw.release();
-  });
+  save_stereo_calibration(o.out, s);
   std::cout << "saved " << o.out << "\n";
   return 0;
 }

@@ -151,10 +151,9 @@ cv::Mat eigen_mat(const auto& m) {
   return out;
 }
 
-/// The file as `softpick calibrate stereo` writes it (src/cli/cmd_calibrate.cpp,
-/// run_calibrate_stereo): OpenCV's stereo_calib layout, both cameras in one file.
-void write_like_calibrate_stereo(const std::filesystem::path& file, const StereoCalibrationResult& s,
-                                 bool with_rectification = true) {
+/// A stereo file with only the pair's geometry, no R1 R2 P1 P2 (older files and
+/// OpenCV's stereo_calib sample written without rectification).
+void write_without_rectification(const std::filesystem::path& file, const StereoCalibrationResult& s) {
   replace_file_atomically(file, [&](const std::filesystem::path& temp) {
     cv::FileStorage fsw(temp.string(), cv::FileStorage::WRITE | cv::FileStorage::FORMAT_YAML);
     fsw << "image_width" << s.left.image_width_px << "image_height" << s.left.image_height_px;
@@ -162,9 +161,7 @@ void write_like_calibrate_stereo(const std::filesystem::path& file, const Stereo
         << opencv_distortion(s.left).reshape(1, 5);
     fsw << "right_camera_matrix" << opencv_camera_matrix(s.right) << "right_distortion_coefficients"
         << opencv_distortion(s.right).reshape(1, 5);
-    fsw << "R" << eigen_mat(s.R) << "T" << eigen_mat(s.T_m) << "E" << eigen_mat(s.E) << "F" << eigen_mat(s.F);
-    fsw << "rms_px" << s.rms_px << "mean_epipolar_error_px" << s.mean_epipolar_error_px;
-    if (with_rectification) fsw << "R1" << s.R1 << "R2" << s.R2 << "P1" << s.P1 << "P2" << s.P2 << "Q" << s.Q;
+    fsw << "R" << eigen_mat(s.R) << "T" << eigen_mat(s.T_m);
     fsw.release();
   });
 }
@@ -188,7 +185,7 @@ cv::Point2f raw_of(const cv::Mat& map1, const cv::Mat& map2, cv::Point2f rect) {
 TEST(MonitorGeometry, LoadsWhatCalibrateStereoWrites) {
   const StereoCalibrationResult& s = calibration();
   const softpick::testing::TempDir dir;
-  write_like_calibrate_stereo(dir / "stereo.yaml", s);
+  save_stereo_calibration(dir / "stereo.yaml", s);
   const StereoRectifier r = load_stereo_rectifier(dir / "stereo.yaml");
   ASSERT_TRUE(r.rectifies());
   EXPECT_EQ(r.geometry.image_size, cv::Size(640, 480));
@@ -224,7 +221,7 @@ TEST(MonitorGeometry, LoadsWhatCalibrateStereoWrites) {
 TEST(MonitorGeometry, RectifiesItselfWhenTheFileHasOnlyThePair) {
   const StereoCalibrationResult& s = calibration();
   const softpick::testing::TempDir dir;
-  write_like_calibrate_stereo(dir / "pair.yaml", s, false);
+  write_without_rectification(dir / "pair.yaml", s);
   const StereoRectifier r = load_stereo_rectifier(dir / "pair.yaml");
   EXPECT_NEAR(r.geometry.focal_px, s.P1.at<double>(0, 0), 1e-6);
   EXPECT_NEAR(r.geometry.baseline_m, s.baseline_m, 1e-9);
@@ -242,7 +239,7 @@ std::string load_error(const std::filesystem::path& file) {
 /// The written file with one key's block replaced (or removed when `block` is empty).
 std::filesystem::path edited(const softpick::testing::TempDir& dir, const std::string& name, const std::string& key,
                              const std::string& block) {
-  write_like_calibrate_stereo(dir / "good.yaml", calibration());
+  save_stereo_calibration(dir / "good.yaml", calibration());
   const auto lines = softpick::testing::read_lines(dir / "good.yaml");
   std::string out;
   bool skipping = false;

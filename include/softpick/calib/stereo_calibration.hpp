@@ -4,6 +4,7 @@
 // rectification (cv::stereoRectify) and its undistort–rectify maps.
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -55,5 +56,29 @@ StereoCalibrationResult calibrate_stereo(const std::vector<StereoView>& views, c
 /// (points are undistorted with each camera's intrinsics first).
 double mean_epipolar_error_px(const std::vector<cv::Point2f>& left_px, const std::vector<cv::Point2f>& right_px,
                               const CameraIntrinsics& left, const CameraIntrinsics& right, const Eigen::Matrix3d& F);
+
+/// A stereo calibration file as `softpick calibrate stereo` writes it (OpenCV's
+/// stereo_calib layout: image_width, image_height, left_/right_camera_matrix,
+/// left_/right_distortion_coefficients, R, T, and the rectification R1, R2, P1, P2).
+struct StereoCalibrationFile {
+  std::filesystem::path path;
+  cv::Size image_size;
+  CameraIntrinsics left, right;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  ///< p_right = R · p_left + T
+  Eigen::Vector3d T_m = Eigen::Vector3d::Zero();
+  /// The file's rectification, or cv::stereoRectify's (zero disparity, valid pixels
+  /// only) when the file holds only the pair's geometry.
+  cv::Mat R1, R2, P1, P2;
+  double focal_px = 0;    ///< P1(0,0) = P2(0,0)
+  double baseline_m = 0;  ///< −P2(0,3) / f
+};
+
+/// Throws CalibrationError naming the file and the key for anything missing or
+/// malformed: a matrix's shape, R not a rotation, a baseline in millimetres, a
+/// vertical or swapped pair, two focal lengths in P1 and P2.
+StereoCalibrationFile load_stereo_calibration(const std::filesystem::path& file);
+
+/// Writes `result` atomically, read back before it replaces `file`.
+void save_stereo_calibration(const std::filesystem::path& file, const StereoCalibrationResult& result);
 
 }  // namespace softpick
