@@ -119,7 +119,8 @@ picking:
 # The stereo deformation monitor, the grasp's optional feedback stage (`softpick run
 # --monitor` turns it on): the simulated rig on the gripper (60 mm baseline,
 # 560 px focal length, parallel axes: already rectified), looking at the fruit in
-# the fingers from 0.25 m, so its disparities lie in 112..176 px.
+# the fingers from 0.25 m, swung 40° towards one finger so that contact's dent is
+# in view (sim::StereoRigSpec::on_cell), so its disparities lie in 112..176 px.
 monitor:
   enabled: false
   source: sim               # sim | cameras (left/right: devices or URLs) | folders
@@ -129,8 +130,10 @@ monitor:
   width_px: 640
   height_px: 480
   hand_stereo_file: ../calib/sim_nominal_hand_stereo.yaml
-  ease_at_mm: 2.0           # a vent pulse when the fruit is pushed in this far
-  abort_at_mm: 4.0          # vent and leave the fruit
+  ease_at_mm: 2.0           # a vent pulse when the held fruit is pushed in this far
+  ease_vent_s: 0.015        # each pulse's length (the soft gripper's valve is on/off)
+  min_ease_interval_s: 0.05 # at most one pulse per new measure
+  abort_at_mm: 5.0          # vent and leave the fruit
   matcher: bm               # bm (Konolige block matching, the paper's) | sgbm
   min_disparity_px: 112
   num_disparities_px: 64

@@ -162,6 +162,7 @@ std::unique_ptr<GraspFeedback> make_monitor_feedback(const CellConfig& config, S
   s.ease_at_mm = m.ease_at_mm;
   s.abort_at_mm = m.abort_at_mm;
   s.min_ease_interval_s = m.min_ease_interval_s;
+  s.ease_vent_s = m.ease_vent_s;
   if (m.roi_px[2] > 0) s.roi_px = cv::Rect(m.roi_px[0], m.roi_px[1], m.roi_px[2], m.roi_px[3]);
   s.fruit_centre_gripper_m = Eigen::Vector3d(0, 0, config.picking.tool_length_m);
   s.options.T_gripper_rect = load_hand_stereo(m.hand_stereo_file).T_gripper_rect;

@@ -101,13 +101,21 @@ GraspFeedbackDecision StereoMonitorFeedback::update(const GraspFeedbackContext& 
     return {GraspFeedbackAction::abort,
             fmt::format("indentation {:.2f} mm ≥ abort_at {:.2f} mm (frame {}, {} vertices)", m.max_indentation_mm,
                         settings_.abort_at_mm, m.frame, m.compared_vertices)};
-  if (m.max_indentation_mm >= settings_.ease_at_mm && m.frame > last_eased_frame_ &&
+  // Easing while the fingers close would keep them from closing: the grasp eases
+  // once it holds the fruit.
+  if (context.phase == GraspPhase::holding && context.since_closed_s >= settings_.ease_after_closed_s &&
+      m.max_indentation_mm >= settings_.ease_at_mm &&
+      m.frame > last_eased_frame_ &&
       context.robot_time_s - last_ease_time_s_ >= settings_.min_ease_interval_s) {
     last_eased_frame_ = m.frame;
     last_ease_time_s_ = context.robot_time_s;
+    ++eases_;
     return {GraspFeedbackAction::reduce_pressure,
             fmt::format("indentation {:.2f} mm ≥ ease_at {:.2f} mm (frame {}, {} vertices)", m.max_indentation_mm,
-                        settings_.ease_at_mm, m.frame, m.compared_vertices)};
+                        settings_.ease_at_mm, m.frame, m.compared_vertices),
+            // Deeper past the limit, a longer pulse (up to twice): fewer pulses
+            // are needed when the measures come slowly (a loaded machine).
+            settings_.ease_vent_s * std::min(2.0, m.max_indentation_mm / settings_.ease_at_mm)};
   }
   return {};
 }
@@ -127,6 +135,11 @@ void StereoMonitorFeedback::stop_worker() {
 std::optional<monitor::DeformationMeasures> StereoMonitorFeedback::latest() const {
   std::lock_guard lock(mutex_);
   return latest_;
+}
+
+int StereoMonitorFeedback::eases() const {
+  std::lock_guard lock(mutex_);
+  return eases_;
 }
 
 int StereoMonitorFeedback::frames_processed() const {

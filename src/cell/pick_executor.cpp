@@ -17,6 +17,8 @@ using Clock = std::chrono::steady_clock;
 
 /// Vent pulse that lowers the pressure when the feedback stage asks for less.
 constexpr double kReducePressureVentS = 0.004;
+// A longer "ease" would release the fruit: the fingers open within ≈ 0.1 s of venting.
+constexpr double kMaxReducePressureVentS = 0.05;
 
 }  // namespace
 
@@ -89,7 +91,9 @@ GraspFeedbackContext PickExecutor::feedback_context(const GraspPlan& plan, doubl
   c.diameter_mm = plan.diameter_mm;
   c.robot_time_s = t_s;
   c.since_valve_on_s = t_s - valve_on_s;
-  c.phase = t_s < plan.closed_time_s - plan.valve_on_time_s + valve_on_s ? GraspPhase::closing : GraspPhase::holding;
+  const double closed_s = plan.closed_time_s - plan.valve_on_time_s + valve_on_s;
+  c.phase = t_s < closed_s ? GraspPhase::closing : GraspPhase::holding;
+  c.since_closed_s = t_s - closed_s;
   return c;
 }
 
@@ -105,13 +109,52 @@ bool PickExecutor::feedback_says_abort(const GraspPlan& plan, double t_s, double
     spdlog::warn("grasp of fruit {} aborted by {}: {}", plan.track_id, feedback_.name(), d.reason);
     return true;
   }
-  if (d.action == GraspFeedbackAction::reduce_pressure) {
-    spdlog::info("fruit {}: {} asks for less pressure ({}): vent pulse", plan.track_id, feedback_.name(), d.reason);
-    valve_.vent();
-    std::this_thread::sleep_for(std::chrono::duration<double>(kReducePressureVentS));
-    valve_.inflate();
-  }
+  if (d.action == GraspFeedbackAction::reduce_pressure) ease(d, plan.track_id);
   return false;
+}
+
+void PickExecutor::ease(const GraspFeedbackDecision& d, int track_id) {
+  const double vent_s = d.vent_s > 0 ? std::min(d.vent_s, kMaxReducePressureVentS) : kReducePressureVentS;
+  spdlog::info("fruit {}: {} asks for less pressure ({}): vent pulse of {:.0f} ms", track_id, feedback_.name(),
+               d.reason, vent_s * 1e3);
+  valve_.vent();
+  std::this_thread::sleep_for(std::chrono::duration<double>(vent_s));
+  valve_.inflate();
+}
+
+void PickExecutor::wait_done_carrying(std::int32_t sequence, const char* what) {
+  if (!carrying_) return wait_done(sequence, what);
+  const double timeout_s = config_.picking.command_timeout_s;
+  const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+  for (;;) {
+    if (stop_requested_()) throw StopRequested{};
+    try {
+      // Short slices: the monitor's measures come at camera rate.
+      arm_.commander().wait_until_done(sequence, 0.02);
+      return;
+    } catch (const TimeoutError&) {
+      if (Clock::now() > deadline)
+        throw TimeoutError(fmt::format("{}: the arm did not finish within {} s", what, timeout_s), timeout_s);
+    }
+    const double t = robot_now();
+    GraspFeedbackDecision d;
+    try {
+      d = feedback_.update(feedback_context(*carrying_, t, carrying_valve_on_s_));
+    } catch (const std::exception& e) {
+      spdlog::warn("fruit {}: the feedback stage {} failed while carrying: {}", carrying_->track_id, feedback_.name(),
+                   e.what());
+      continue;
+    }
+    if (d.action == GraspFeedbackAction::keep) continue;
+    feedback_events_.push_back({t, to_string(d.action), d.reason});
+    if (d.action == GraspFeedbackAction::abort) {
+      // Venting now would drop the fruit wherever the arm is: ease instead.
+      spdlog::warn("fruit {}: {} asks to abort while carrying ({}): easing instead of dropping it", carrying_->track_id,
+                   feedback_.name(), d.reason);
+      d.vent_s = kMaxReducePressureVentS;
+    }
+    ease(d, carrying_->track_id);
+  }
 }
 
 void PickExecutor::follow(const GraspPlan& plan, const PickStep& servo, double& valve_on_s, bool& aborted) {
@@ -150,6 +193,7 @@ void PickExecutor::follow(const GraspPlan& plan, const PickStep& servo, double& 
 
 bool PickExecutor::grasp(const GraspPlan& plan, const std::vector<PickStep>& steps, double frame_time_s,
                          const std::function<void(double)>& latency_ms) {
+  carrying_.reset();
   double valve_on_s = 0;
   bool aborted = false;
   bool first_command = true;
@@ -199,16 +243,23 @@ bool PickExecutor::grasp(const GraspPlan& plan, const std::vector<PickStep>& ste
     move(lift->command, "lift (aborted grasp)");
     return false;
   }
-  move(lift->command, lift->what);
-  feedback_.end(feedback_context(plan, robot_now(), valve_on_s), "lifted");
+  carrying_ = plan;
+  carrying_valve_on_s_ = valve_on_s;
+  wait_done_carrying(send(lift->command), lift->what);
   return true;
 }
 
 void PickExecutor::place(const std::vector<PickStep>& steps) {
   for (const PickStep& step : steps) {
     switch (step.kind) {
-      case PickStepKind::move: move(step.command, step.what); break;
-      case PickStepKind::vent: valve_.vent(); break;
+      case PickStepKind::move: wait_done_carrying(send(step.command), step.what); break;
+      case PickStepKind::vent:
+        valve_.vent();
+        if (carrying_) {
+          feedback_.end(feedback_context(*carrying_, robot_now(), carrying_valve_on_s_), "released");
+          carrying_.reset();
+        }
+        break;
       case PickStepKind::dwell: wait_until_robot_time(robot_now() + step.duration_s); break;
       case PickStepKind::inflate:
       case PickStepKind::hold:

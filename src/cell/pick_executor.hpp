@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <vector>
 
 #include "softpick/arm/arm.hpp"
@@ -57,6 +58,10 @@ class PickExecutor {
  private:
   std::int32_t send(const MotionCommand& command);
   void wait_done(std::int32_t sequence, const char* what);
+  /// wait_done while a fruit is carried: the feedback stage may still ease the grip.
+  void wait_done_carrying(std::int32_t sequence, const char* what);
+  /// One vent pulse, as long as the decision asks (bounded).
+  void ease(const GraspFeedbackDecision& d, int track_id);
   void follow(const GraspPlan& plan, const PickStep& servo, double& valve_on_s, bool& aborted);
   GraspFeedbackContext feedback_context(const GraspPlan& plan, double t_s, double valve_on_s) const;
   bool feedback_says_abort(const GraspPlan& plan, double t_s, double valve_on_s);
@@ -68,6 +73,10 @@ class PickExecutor {
   std::function<bool()> stop_requested_;
   Eigen::Isometry3d look_;
   std::vector<FeedbackEvent> feedback_events_;
+  /// The fruit being carried from the lift to the vent, while the feedback stage
+  /// keeps watching it (the grip bruises in the carry as much as in the grasp).
+  std::optional<GraspPlan> carrying_;
+  double carrying_valve_on_s_ = 0;
 };
 
 }  // namespace softpick::detail

@@ -329,6 +329,33 @@ CommandRunner register_calibrate(CLI::App& app) {
   st->add_option("--right", o->right, "Folder of right images")->required();
   st->add_option("--out", o->out, "Stereo file to write (OpenCV YAML)")->required();
 
+  auto hs = std::make_shared<HandStereoCliOptions>();
+  CLI::App* hsc = cmd->add_subcommand(
+      "hand-stereo", "Where the monitor's stereo pair sits in the gripper: one pair of images of the 4x3 pattern in "
+                     "the palm (the paper's section III.A), with the PnP solution beside it");
+  hsc->add_option("--left", hs->left, "Left image of the pattern")->required();
+  hsc->add_option("--right", hs->right, "Right image of the pattern")->required();
+  hsc->add_option("--stereo", hs->stereo, "Stereo calibration file (softpick calibrate stereo)");
+  hsc->add_flag("--rectified", hs->rectified, "The pair is already rectified");
+  hsc->add_option("--focal-px", hs->focal_px, "Rectified focal length [px] (with --rectified)")->check(CLI::PositiveNumber);
+  hsc->add_option("--baseline-m", hs->baseline_m, "Baseline [m] (with --rectified)")->check(CLI::PositiveNumber);
+  hsc->add_option("--cx-offset-px", hs->cx_offset_px, "cx_right - cx_left [px] (with --rectified; default 0)");
+  hsc->add_option("--left-roi", hs->left_roi,
+                  "The pattern's region x,y,w,h in the left image, white margin included (the mean-value threshold "
+                  "is taken over it)")
+      ->required();
+  hsc->add_option("--right-roi", hs->right_roi, "The pattern's region in the right image")->required();
+  hsc->add_option("--square-mm", hs->square_mm, "Side of one pattern square [mm] (default 10)")->check(CLI::PositiveNumber);
+  hsc->add_option("--thickness-mm", hs->thickness_mm, "The pattern's thickness above the palm [mm] (default 4)")
+      ->check(CLI::NonNegativeNumber);
+  hsc->add_option("--palm-pose", hs->palm_pose,
+                  "The palm (under the pattern's centre) in the gripper frame, x,y,z,rx,ry,rz [m, axis-angle rad] "
+                  "(default: the gripper frame itself)");
+  hsc->add_option("--expected", hs->expected, "A drawing's T_gripper_rect x,y,z,rx,ry,rz, printed against both solutions");
+  hsc->add_option("--method", hs->method, "The solution saved: paper (default) or pnp")
+      ->check(CLI::IsMember({"paper", "pnp"}));
+  hsc->add_option("--out", hs->out, "Hand-to-stereo file to write (monitor.hand_stereo_file)")->required();
+
   CLI::App* lat = cmd->add_subcommand(
       "latency", "Measure the camera latency on the cell: sweep the camera over a still fruit, find the time shift "
                  "that makes it stand still");
@@ -341,8 +368,9 @@ CommandRunner register_calibrate(CLI::App& app) {
   lat->add_option("--out", o->out,
                   "Latency file to write (default: camera_latency.yaml beside the config's intrinsics file)");
 
-  return [o, wizard, aut, intr, he, st, lat] {
+  return [o, hs, wizard, aut, intr, he, st, hsc, lat] {
     if (lat->parsed()) return run_calibrate_latency(*o);
+    if (hsc->parsed()) return run_calibrate_hand_stereo(*hs);
     if (intr->parsed()) return run_calibrate_intrinsics(*o);
     if (he->parsed()) return run_calibrate_handeye(*o);
     if (st->parsed()) return run_calibrate_stereo(*o);

@@ -69,7 +69,22 @@ void write_report(const std::string& path, const std::vector<CalibrationView>& v
                   const IntrinsicsCalibrationResult& result, const CheckerboardSpec& spec, cv::Size image_size,
                   const std::string& title);
 
+/// softpick calibrate hand-stereo.
+struct HandStereoCliOptions {
+  std::string left, right;      ///< one image of the pattern from each camera
+  std::string stereo;           ///< stereo calibration file, or:
+  bool rectified = false;       ///< the pair is already rectified
+  double focal_px = 0, baseline_m = 0, cx_offset_px = 0;
+  std::string left_roi, right_roi;  ///< "x,y,w,h": where the pattern is in each image
+  double square_mm = 10.0, thickness_mm = 4.0;
+  std::string palm_pose;        ///< "x,y,z,rx,ry,rz": the palm in the gripper frame (default: identity)
+  std::string expected;         ///< "x,y,z,rx,ry,rz": a drawing's T_gripper_rect to compare with
+  std::string method = "paper"; ///< which solution is saved: paper | pnp
+  std::string out;
+};
+
 int run_calibrate_intrinsics(const CalibrateOptions& o);
+int run_calibrate_hand_stereo(const HandStereoCliOptions& o);
 int run_calibrate_handeye(const CalibrateOptions& o);
 int run_calibrate_stereo(const CalibrateOptions& o);
 int run_calibrate_auto(const CalibrateOptions& o);

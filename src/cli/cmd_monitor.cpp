@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "cli/commands.hpp"
+#include "cli/pixel_region.hpp"
 #include "softpick/calib/calibration_files.hpp"
 #include "softpick/camera/stereo_camera.hpp"
 #include "softpick/camera/videocapture_camera.hpp"
@@ -38,24 +39,6 @@ struct MonitorCliOptions {
   double sim_diameter_mm = 70;
 };
 
-cv::Rect parse_roi(const std::string& text) {
-  std::vector<int> v;
-  std::stringstream s(text);
-  std::string item;
-  while (std::getline(s, item, ',')) {
-    try {
-      std::size_t used = 0;
-      v.push_back(std::stoi(item, &used));
-      if (used != item.size()) throw std::invalid_argument(item);
-    } catch (const std::exception&) {
-      throw InputError(fmt::format("--roi '{}': expected x,y,width,height in pixels", text));
-    }
-  }
-  if (v.size() != 4 || v[0] < 0 || v[1] < 0 || v[2] <= 0 || v[3] <= 0)
-    throw InputError(fmt::format("--roi '{}': expected x,y,width,height with x, y >= 0 and a positive size", text));
-  return {v[0], v[1], v[2], v[3]};
-}
-
 // The simulated rig squeezing one fruit through the given indentations, as a
 // stereo source (the rig's images only; its truth stays in the simulator).
 class SimSqueeze final : public StereoCamera {
@@ -79,7 +62,7 @@ class SimSqueeze final : public StereoCamera {
   const sim::StereoRigSpec& spec() const { return renderer_.spec(); }
 
  private:
-  sim::StereoRigRenderer renderer_;
+  sim::StereoRigRenderer renderer_{sim::StereoRigSpec::on_cell()};
   sim::HeldFruitState fruit_;
   std::vector<double> squeeze_;
   std::size_t next_ = 0;
@@ -166,7 +149,7 @@ int run_monitor(const MonitorCliOptions& o) {
   // The object's region: --roi, the config's, or the fruit detector's largest find.
   cv::Rect roi;
   if (!o.roi.empty()) {
-    roi = parse_roi(o.roi);
+    roi = parse_pixel_region(o.roi, "--roi");
   } else if (mc.roi_px[2] > 0) {
     roi = {mc.roi_px[0], mc.roi_px[1], mc.roi_px[2], mc.roi_px[3]};
   } else {

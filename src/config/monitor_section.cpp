@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+
 namespace softpick::config_detail {
 
 MonitorConfig read_monitor(const YamlMap& m) {
@@ -37,7 +39,15 @@ MonitorConfig read_monitor(const YamlMap& m) {
     m.fail("hand_stereo_file", "expected the hand-to-stereo calibration file (T_gripper_rect)");
   if (m.has("roi_px")) {
     const auto v = m.numbers("roi_px", 4);
-    for (int i = 0; i < 4; ++i) c.roi_px[static_cast<std::size_t>(i)] = static_cast<int>(v[static_cast<std::size_t>(i)]);
+    for (std::size_t i = 0; i < 4; ++i) {
+      // Whole pixels within the largest image side; checked before the cast, which
+      // is undefined behaviour for a value beyond int (1e10).
+      if (v[i] != std::floor(v[i]) || std::fabs(v[i]) > 65536.0)
+        m.fail("roi_px", fmt::format("expected [x, y, width, height] in whole pixels (at most 65536), got {} as "
+                                     "element {}",
+                                     v[i], i));
+      c.roi_px[i] = static_cast<int>(v[i]);
+    }
     if (c.roi_px[2] <= 0 || c.roi_px[3] <= 0 || c.roi_px[0] < 0 || c.roi_px[1] < 0)
       m.fail("roi_px", fmt::format("expected [x, y, width, height] with x, y ≥ 0 and a positive size, got [{}, {}, "
                                    "{}, {}]",
@@ -48,6 +58,7 @@ MonitorConfig read_monitor(const YamlMap& m) {
   if (c.abort_at_mm <= c.ease_at_mm)
     m.fail("abort_at_mm", fmt::format("must exceed ease_at_mm ({} mm), got {} mm", c.ease_at_mm, c.abort_at_mm));
   c.min_ease_interval_s = m.number_or("min_ease_interval_s", c.min_ease_interval_s, 0.0, 10);
+  c.ease_vent_s = m.number_or("ease_vent_s", c.ease_vent_s, 0.001, 0.5);
   c.matcher = m.choice_or("matcher", c.matcher, {"bm", "sgbm"});
   c.min_disparity_px = m.integer_or("min_disparity_px", c.min_disparity_px, -1024, 1024);
   c.num_disparities_px = m.integer_or("num_disparities_px", c.num_disparities_px, 16, 1024);

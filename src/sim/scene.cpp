@@ -233,6 +233,11 @@ Scene load_scene(const std::filesystem::path& path) {
   }
   s.checkerboard = read_checkerboard(root.map_or_empty("checkerboard"));
   s.bin = read_bin(root.map_or_empty("bin"));
+  if (root.has("air_supply")) {
+    const YamlMap a = root.map("air_supply");
+    s.air_supply.pressure_kpa = a.number("pressure_kpa", 1.0, 1000.0);
+    a.finish();
+  }
   root.finish();
   return s;
 }

@@ -158,12 +158,20 @@ struct SimCell::Shared {
   }
 };
 
+namespace {
+/// The gripper as the scene's air supply drives it.
+SoftGripperParams gripper_for(const Scene& scene, SoftGripperParams gripper) {
+  if (scene.air_supply.pressure_kpa) gripper.supply_pressure_kpa = *scene.air_supply.pressure_kpa;
+  return gripper;
+}
+}  // namespace
+
 SimCell::SimCell(Scene scene, SimCellOptions options)
     : scene_(std::move(scene)),
       seed_(options.seed.value_or(scene_.seed)),
       camera_max_fps_(options.camera_max_fps),
       camera_latency_s_(options.camera_latency_s),
-      shared_(std::make_shared<Shared>(scene_, seed_, options.gripper)),
+      shared_(std::make_shared<Shared>(scene_, seed_, gripper_for(scene_, options.gripper))),
       controller_(std::make_unique<SimController>(options.controller)) {
   Shared* s = shared_.get();  // outlives the controller: the cell stops it before letting go of shared_
   {

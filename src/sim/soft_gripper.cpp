@@ -100,6 +100,7 @@ SoftGripper::SoftGripper(SoftGripperParams params)
           p.height_tolerance_m, "> 0");
   require(std::isfinite(p.max_hold_accel_m_s2) && p.max_hold_accel_m_s2 > 0, "max_hold_accel_m_s2",
           p.max_hold_accel_m_s2, "> 0");
+  require(std::isfinite(p.damage_dwell_s) && p.damage_dwell_s >= 0, "damage_dwell_s", p.damage_dwell_s, ">= 0");
   // From vented, 1 − exp(−T/τ) = closed_fraction after T = inflate_time; from
   // supply, exp(−T/τ) = open_fraction after T = vent_time.
   tau_inflate_s_ = p.inflate_time_s / -std::log(1.0 - p.closed_fraction);
@@ -182,6 +183,15 @@ GraspEvent SoftGripper::evaluate_grasp(double t_s, const Eigen::Isometry3d& flan
   return e;
 }
 
+void SoftGripper::note_pressure(HeldFruit& h, double t_s, double pressure_kpa) const {
+  if (!(pressure_kpa > damage_pressure_kpa(h.fruit.diameter_m))) {
+    h.over_pressure_since_s = std::numeric_limits<double>::quiet_NaN();
+    return;
+  }
+  if (std::isnan(h.over_pressure_since_s)) h.over_pressure_since_s = t_s;
+  if (t_s - h.over_pressure_since_s >= params_.damage_dwell_s) h.damaged = true;
+}
+
 GripperStepResult SoftGripper::step(double robot_time_s, const Eigen::Isometry3d& flange,
                                     const Eigen::Vector3d& flange_velocity_m_s,
                                     std::span<const GraspCandidate> fruit) {
@@ -194,7 +204,7 @@ GripperStepResult SoftGripper::step(double robot_time_s, const Eigen::Isometry3d
   if (held_) {
     held_->centre_m = flange * held_->offset_in_flange_m;
     held_->max_pressure_kpa = std::max(held_->max_pressure_kpa, pressure);
-    if (held_->max_pressure_kpa > damage_pressure_kpa(held_->fruit.diameter_m)) held_->damaged = true;
+    note_pressure(*held_, t, pressure);
     const double accel = dt > 0 ? (flange_velocity_m_s - last_velocity_m_s_).norm() / dt : 0.0;
     std::optional<ReleaseCause> cause;
     if (pressure < contact_pressure_kpa(held_->fruit.diameter_m)) {
@@ -220,7 +230,7 @@ GripperStepResult SoftGripper::step(double robot_time_s, const Eigen::Isometry3d
       h.offset_in_flange_m = flange.inverse() * it->centre_m;
       h.centre_m = it->centre_m;
       h.max_pressure_kpa = pressure;
-      h.damaged = pressure > damage_pressure_kpa(it->diameter_m);
+      note_pressure(h, t, pressure);
       held_ = h;
     }
     r.grasp = e;

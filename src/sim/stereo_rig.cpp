@@ -52,6 +52,8 @@ void validate(const StereoRigSpec& s) {
   require(std::isfinite(f.width_m) && f.width_m > 0, "fingers.width_m", f.width_m, "finite and > 0");
   require(std::isfinite(f.thickness_m) && f.thickness_m > 0, "fingers.thickness_m", f.thickness_m, "finite and > 0");
   require(std::isfinite(f.wrap_m) && f.wrap_m >= 0, "fingers.wrap_m", f.wrap_m, "finite and >= 0");
+  require(std::isfinite(f.dent_half_angle_deg) && f.dent_half_angle_deg >= 0 && f.dent_half_angle_deg <= 80,
+          "fingers.dent_half_angle_deg", f.dent_half_angle_deg, "in [0, 80] (0: flat contact faces)");
   require(std::isfinite(f.above_centre_m) && std::isfinite(f.below_centre_m) &&
               f.above_centre_m + f.below_centre_m > 0,
           "fingers.above_centre_m + below_centre_m", f.above_centre_m + f.below_centre_m, "finite and > 0");
@@ -80,7 +82,9 @@ struct HeldGeometry {
   Eigen::Vector3d centre;
   Eigen::Vector3d semi;      // free semi-axes
   Eigen::Vector3d inv_semi;
-  double clip = 0;           // half-width between the contact planes
+  double clip = 0;           // half-width between the contact planes (at the contacts, for a soft dent)
+  double squeeze_m = 0;
+  double cos_dent = 2;       // cos of the soft dent's half-angle; > 1: flat contact faces
   std::array<Box, 2> fingers;  // [0] at +x
   bool fingers_visible = true;
   Eigen::Vector3d to_light;  // unit
@@ -103,7 +107,9 @@ HeldGeometry held_geometry(const StereoRigSpec& spec, const HeldFruitState& f) {
   g.semi = Eigen::Vector3d(f.diameter_m / 2, f.diameter_m / 2, height_m / 2);
   g.inv_semi = g.semi.cwiseInverse();
   g.clip = g.semi.x() - f.squeeze_mm * 1e-3;
+  g.squeeze_m = f.squeeze_mm * 1e-3;
   const auto& fs = spec.fingers;
+  if (fs.dent_half_angle_deg > 0) g.cos_dent = std::cos(fs.dent_half_angle_deg * M_PI / 180);
   g.fingers_visible = fs.visible;
   for (int side = 0; side < 2; ++side) {
     const double sign = side == 0 ? 1.0 : -1.0;
@@ -117,8 +123,26 @@ HeldGeometry held_geometry(const StereoRigSpec& spec, const HeldFruitState& f) {
   return g;
 }
 
+/// The soft dent's weight towards unit direction u (from the fruit's centre): 1 at
+/// either contact, 0 beyond the half-angle.
+inline double dent_weight(const HeldGeometry& g, const Eigen::Vector3d& u) {
+  const double c = std::abs(u.x());
+  if (c <= g.cos_dent) return 0;
+  const double w = (c - g.cos_dent) / (1 - g.cos_dent);
+  return w * w;
+}
+
+/// Radial signed distance to the softly dented fruit at rel = p − centre: > 0 outside.
+inline double dented_field(const HeldGeometry& g, const Eigen::Vector3d& rel) {
+  const double r = rel.norm();
+  if (r < 1e-9) return -1;
+  const Eigen::Vector3d u = rel / r;
+  const double rho = 1.0 / u.cwiseProduct(g.inv_semi).norm();
+  return r - (rho - g.squeeze_m * dent_weight(g, u));
+}
+
 /// Where the ray o + t·d (t > 0) is inside the clipped fruit: [t_in, t_out], and
-/// whether it enters through a flat contact face.
+/// whether it enters through a flat contact face (or a soft dent's core).
 inline bool fruit_interval(const HeldGeometry& g, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double& t_in,
                            double& t_out, bool& on_face) {
   const Eigen::Vector3d rel = o - g.centre;
@@ -128,6 +152,36 @@ inline bool fruit_interval(const HeldGeometry& g, const Eigen::Vector3d& o, cons
   if (disc <= 0) return false;
   const double root = std::sqrt(disc);
   double e0 = (-b - root) / a, e1 = (-b + root) / a;
+  if (g.cos_dent <= 1) {
+    // The dented fruit lies inside its ellipsoid: sphere-trace from the entry on
+    // the radial distance (steps of 0.6 of it: the dent's slopes are gentle),
+    // then bisect the last step.
+    if (!(e0 > 0)) return false;
+    const double dn = d.norm();
+    double t0 = e0, t1 = e0, f = dented_field(g, rel + t1 * d);
+    if (f > 1e-9) {
+      bool inside = false;
+      while (t1 < e1) {
+        t0 = t1;
+        t1 += std::max(0.6 * f, 2e-5) / dn;
+        f = dented_field(g, rel + t1 * d);
+        if (f <= 1e-9) {
+          inside = true;
+          break;
+        }
+      }
+      if (!inside) return false;
+      for (int i = 0; i < 30; ++i) {
+        const double tm = 0.5 * (t0 + t1);
+        (dented_field(g, rel + tm * d) > 0 ? t0 : t1) = tm;
+      }
+      t1 = 0.5 * (t0 + t1);
+    }
+    t_in = t1;
+    t_out = e1;
+    on_face = g.squeeze_m > 0 && dent_weight(g, (rel + t1 * d).normalized()) >= 0.5;
+    return t_in < t_out;
+  }
   double s0 = -kInf, s1 = kInf;
   if (std::abs(d.x()) > 1e-15) {
     s0 = (-g.clip - rel.x()) / d.x();
@@ -179,7 +233,19 @@ inline Hit cast(const HeldGeometry& g, const Eigen::Vector3d& o, const Eigen::Ve
   bool on_face = false;
   if (test_fruit && fruit_interval(g, o, d, f_in, f_out, on_face)) {
     hit.t = f_in;
-    if (on_face) {
+    if (g.cos_dent <= 1) {
+      // The dented surface's normal: the field's gradient, by central differences.
+      hit.label = on_face ? StereoTruthView::contact_face : StereoTruthView::skin;
+      const Eigen::Vector3d rel = o + f_in * d - g.centre;
+      constexpr double h = 1e-5;
+      Eigen::Vector3d grad;
+      for (int k = 0; k < 3; ++k) {
+        Eigen::Vector3d step = Eigen::Vector3d::Zero();
+        step[k] = h;
+        grad[k] = dented_field(g, rel + step) - dented_field(g, rel - step);
+      }
+      hit.normal = grad.normalized();
+    } else if (on_face) {
       hit.label = StereoTruthView::contact_face;
       hit.normal = Eigen::Vector3d(d.x() < 0 ? 1.0 : -1.0, 0, 0);
     } else {
@@ -313,6 +379,15 @@ StereoRigSpec StereoRigSpec::qvga() {
   s.width_px = 320;
   s.height_px = 240;
   s.focal_px = 280;
+  return s;
+}
+
+StereoRigSpec StereoRigSpec::on_cell() {
+  StereoRigSpec s;
+  s.view_yaw_deg = 40;
+  s.fingers.width_m = 0.014;
+  s.fingers.wrap_m = 0.002;
+  s.fingers.dent_half_angle_deg = 55;
   return s;
 }
 
@@ -555,9 +630,17 @@ ContactTruth StereoRigTruth::contacts(const HeldFruitState& fruit) const {
   c.indentation_mm = fruit.squeeze_mm;
   c.width_m = 2 * g.clip;
   c.free_width_m = 2 * g.semi.x();
-  const double k = g.clip / g.semi.x();
-  c.contact_radius_y_m = g.semi.y() * std::sqrt(std::max(0.0, 1 - k * k));
-  c.contact_radius_z_m = g.semi.z() * std::sqrt(std::max(0.0, 1 - k * k));
+  if (g.cos_dent <= 1) {
+    // The dent's core, where it is deeper than half the squeeze (w² ≥ ½).
+    const double cos_core = g.cos_dent + std::sqrt(0.5) * (1 - g.cos_dent);
+    const double sin_core = std::sqrt(std::max(0.0, 1 - cos_core * cos_core));
+    c.contact_radius_y_m = fruit.squeeze_mm > 0 ? g.semi.y() * sin_core : 0;
+    c.contact_radius_z_m = fruit.squeeze_mm > 0 ? g.semi.z() * sin_core : 0;
+  } else {
+    const double k = g.clip / g.semi.x();
+    c.contact_radius_y_m = g.semi.y() * std::sqrt(std::max(0.0, 1 - k * k));
+    c.contact_radius_z_m = g.semi.z() * std::sqrt(std::max(0.0, 1 - k * k));
+  }
   c.centre_gripper_m[0] = g.centre + Eigen::Vector3d(g.clip, 0, 0);
   c.centre_gripper_m[1] = g.centre - Eigen::Vector3d(g.clip, 0, 0);
   return c;

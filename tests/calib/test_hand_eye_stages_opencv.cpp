@@ -211,7 +211,8 @@ TEST(HandEyeStagesVsOpenCv, EveryStageMatchesOpenCvOnTheSameInputs) {
     SCOPED_TRACE(to_string(ours));
     cv::calibrateHandEye(Rg, tg, Rc, tc, Rx, tx, theirs);
     const Eigen::Isometry3d ref = from_rt(Rx, tx);
-    const auto it = std::find_if(r.methods.begin(), r.methods.end(), [&](const auto& m) { return m.method == ours; });
+    const HandEyeMethod wanted = ours;  // clang 14 cannot capture a structured binding
+    const auto it = std::find_if(r.methods.begin(), r.methods.end(), [&](const auto& m) { return m.method == wanted; });
     ASSERT_NE(it, r.methods.end());
     ASSERT_TRUE(it->ok) << it->error;
     RecordProperty(to_string(ours) + "_vs_opencv_mm", fmt::format("{:.4f}", mm(it->T_flange_camera, ref)));

@@ -57,7 +57,7 @@ TEST(GraspFeedback, IsCalledWhileClosingAndHolding) {
   ASSERT_EQ(s.picks_attempted, 2) << s.stop_reason;
   EXPECT_EQ(feedback.begins, 2);
   ASSERT_EQ(feedback.outcomes.size(), 2u);
-  EXPECT_EQ(feedback.outcomes[0], "lifted");
+  EXPECT_EQ(feedback.outcomes[0], "released") << "watched through the carry until the vent";
   EXPECT_GT(feedback.holding_updates, 0);
   // It is called through the whole inflate dwell (≥ the valve's 0.15 s closing time).
   EXPECT_GE(feedback.max_since_valve_on_s, config.valve.inflate_time_s - 0.01);

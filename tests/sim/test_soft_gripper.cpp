@@ -188,6 +188,34 @@ TEST(SoftGripperGrasp, TooMuchPressureForASmallFruitDamagesIt) {
   EXPECT_EQ(fate_of_release(run.releases[0], BinRegion{}), Fate::damaged);
 }
 
+TEST(SoftGripperGrasp, AnOverPressurePeakShorterThanTheDwellDoesNotBruise) {
+  // The 38 mm fruit above (damaged above 45.4 kPa), eased by vent pulses right
+  // after the closure: its pressure dips below the threshold before 0.2 s pass.
+  const Eigen::Vector3d c(0.1, -0.4, 0.019);
+  auto hold = [&](bool eased) {
+    SoftGripper g;
+    GripRun run;
+    g.command(true, 0.0);
+    const auto flange = flange_with_tip_at(c);
+    const std::vector<GraspCandidate> small{fruit_at(c, 0.038)};
+    double t = 0;
+    for (; t < 1.0 && !g.held(); t += 0.002) step_span(g, t, t + 0.002, flange, small, run);
+    EXPECT_TRUE(g.held());
+    for (double end = t + 1.0; t < end; t += 0.05) {
+      if (eased && g.pressure_kpa_at(t) > 42) {
+        g.command(false, t);
+        step_span(g, t, t + 0.006, flange, small, run);
+        g.command(true, t + 0.006);
+      }
+      step_span(g, t, t + 0.05, flange, small, run);
+    }
+    EXPECT_TRUE(g.held()) << (eased ? "eased" : "full pressure");
+    return g.held() && g.held()->damaged;
+  };
+  EXPECT_TRUE(hold(false)) << "a second at the full 50 kPa bruises it";
+  EXPECT_FALSE(hold(true)) << "eased within the dwell, it survives";
+}
+
 TEST(SoftGripperGrasp, TheSmallestSceneFruitSurvivesTheSupplyPressure) {
   // 45 mm (the smallest lime in config/scenes): survives 55 kPa > the 50 kPa supply.
   SoftGripper g;

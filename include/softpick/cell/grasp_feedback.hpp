@@ -20,6 +20,7 @@ struct GraspFeedbackContext {
   double robot_time_s = 0;
   double since_valve_on_s = 0;  ///< time since the valve was energised
   GraspPhase phase = GraspPhase::closing;
+  double since_closed_s = 0;  ///< time since the fingers are expected closed; < 0 while closing
 };
 
 enum class GraspFeedbackAction { keep, reduce_pressure, abort };
@@ -28,6 +29,8 @@ const char* to_string(GraspFeedbackAction a) noexcept;
 struct GraspFeedbackDecision {
   GraspFeedbackAction action = GraspFeedbackAction::keep;
   std::string reason;  ///< logged with the action ("deformation 4.1 mm > 3.0 mm")
+  /// reduce_pressure: how long to vent before inflating again [s]; 0: the cell's short default pulse.
+  double vent_s = 0;
 };
 
 class GraspFeedback {

@@ -33,7 +33,12 @@ namespace softpick {
 struct MonitorFeedbackSettings {
   double ease_at_mm = 2.0;
   double abort_at_mm = 4.0;
-  double min_ease_interval_s = 0.25;
+  double min_ease_interval_s = 0.05;
+  double ease_vent_s = 0.015;  ///< each ease's vent pulse [s]
+  /// Eases start this long after the fingers are expected closed: a pulse just
+  /// before they close would keep them from closing (the grip needs its full
+  /// pressure once), and the valve's timing varies by a few milliseconds.
+  double ease_after_closed_s = 0.06;
   double frame_timeout_s = 0.5;
   /// The fruit's region in the left image; empty (0×0): projected from the fruit's
   /// expected place between the fingers (fruit_centre_gripper_m) and its measured
@@ -62,6 +67,8 @@ class StereoMonitorFeedback final : public GraspFeedback {
   std::optional<monitor::DeformationMeasures> latest() const;
   /// Pairs processed during the current (or last) grasp.
   int frames_processed() const;
+  /// Ease decisions (vent pulses asked for) since construction, over all grasps.
+  int eases() const;
   /// The region the colour model is learned in for a fruit of this diameter.
   cv::Rect roi_for(double diameter_mm) const;
 
@@ -79,6 +86,7 @@ class StereoMonitorFeedback final : public GraspFeedback {
   std::string worker_error_;
   int frames_ = 0;
   int last_eased_frame_ = -1;
+  int eases_ = 0;
   double last_ease_time_s_ = -1e9;
 };
 

@@ -30,7 +30,10 @@ struct MonitorConfig {
   std::array<int, 4> roi_px{0, 0, 0, 0};
   double ease_at_mm = 2.0;   ///< indentation at which the grasp eases off (a vent pulse)
   double abort_at_mm = 4.0;  ///< indentation at which the grasp is aborted and vented
-  double min_ease_interval_s = 0.25;
+  /// Between two vent pulses: at least a frame, so the next pulse follows a new measure.
+  double min_ease_interval_s = 0.05;
+  /// How long each ease vents [s]: the soft gripper's on/off valve eases by pulses.
+  double ease_vent_s = 0.015;
   std::string matcher = "bm";  ///< bm (Konolige block matching) or sgbm
   int min_disparity_px = 0;     ///< the search starts here: the fruit's nearest plausible depth sets it
   int num_disparities_px = 64;  ///< and spans this many (a multiple of 16)

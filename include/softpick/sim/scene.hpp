@@ -128,6 +128,12 @@ struct BinSpec {
   Eigen::Vector2d size_m{0.30, 0.20};          ///< opening, base x by y [m]
 };
 
+/// The cell's air supply to the soft gripper, when the scene sets it (its
+/// regulator): otherwise SoftGripperParams' 50 kPa.
+struct AirSupplySpec {
+  std::optional<double> pressure_kpa;
+};
+
 struct Scene {
   std::string name;
   std::filesystem::path file;          ///< where it was loaded from (empty if built in code)
@@ -139,6 +145,7 @@ struct Scene {
   TrueCameraSpec camera;
   CheckerboardSpec checkerboard;
   BinSpec bin;
+  AirSupplySpec air_supply;
 
   bool is_static() const { return belt.speed_m_s == 0.0; }
 };

@@ -117,7 +117,7 @@ class SimCell {
   /// 5 cm of the grasp point) where it truly is relative to the gripper, squeezed
   /// by FruitSqueezeModel at the gripper's pressure, at most max_fps pairs per
   /// second. It may outlive the cell: grab() then throws HardwareError.
-  std::unique_ptr<StereoCamera> make_stereo_camera(StereoRigSpec spec = {}, double max_fps = 30);
+  std::unique_ptr<StereoCamera> make_stereo_camera(StereoRigSpec spec = StereoRigSpec::on_cell(), double max_fps = 30);
 
   /// The score so far (thread-safe).
   Score score() const;

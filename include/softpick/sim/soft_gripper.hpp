@@ -37,9 +37,12 @@
 // A captured fruit moves rigidly with the flange. It is released when the
 // pressure falls so far that the fingertips no longer touch it (venting), or
 // when the flange accelerates harder than max_hold_accel_m_s2 (it slips). It is
-// damaged when the pressure while holding exceeds the damage threshold for its
-// diameter (small fruit tolerate less).
+// damaged when the pressure while holding stays above the damage threshold for
+// its diameter (small fruit tolerate less) for damage_dwell_s without a break:
+// tissue bruises under sustained over-pressure, while a peak shorter than that
+// (an on/off valve easing a grasp by pulses) is tolerated.
 #include <Eigen/Geometry>
+#include <limits>
 #include <optional>
 #include <span>
 #include <string>
@@ -87,6 +90,7 @@ struct SoftGripperParams {
   /// the scenes use (≥ 45 mm) survives it, while fruit under ~40 mm does not.
   std::vector<MonotoneTable::Point> damage_table{{30, 35}, {40, 48}, {45, 55}, {60, 70}, {80, 100}};
   double max_hold_accel_m_s2 = 30.0;  ///< a held fruit slips above this flange acceleration [m/s²]
+  double damage_dwell_s = 0.2;  ///< over-pressure bruises once it lasts this long, ≥ 0 [s] (0: at once)
 };
 
 /// A fruit as the gripper sees it (the world's truth at this step).
@@ -127,6 +131,8 @@ struct HeldFruit {
   Eigen::Vector3d offset_in_flange_m = Eigen::Vector3d::Zero();
   Eigen::Vector3d centre_m = Eigen::Vector3d::Zero();  ///< base frame, now
   double max_pressure_kpa = 0;
+  /// Since when the pressure has been above the damage threshold; NaN while it is not.
+  double over_pressure_since_s = std::numeric_limits<double>::quiet_NaN();
   bool damaged = false;
 };
 
@@ -176,6 +182,8 @@ class SoftGripper {
 
   SoftGripperParams params_;
   MonotoneTable closure_;
+  /// Tracks a held fruit's over-pressure and marks it damaged once it has lasted damage_dwell_s.
+  void note_pressure(HeldFruit& held, double t_s, double pressure_kpa) const;
   MonotoneTable damage_;
   double tau_inflate_s_;
   double tau_vent_s_;

@@ -96,6 +96,12 @@ double squeeze_mm_at_pressure(const SoftGripper& gripper, double diameter_m, dou
                               const FruitSqueezeModel& model = {});
 
 struct StereoFingerSpec {
+  /// The dent's shape. 0: a rigid pad, the fruit is clipped by flat contact faces.
+  /// > 0: a soft pad that conforms, the fruit's radius towards direction u shrinks
+  /// by squeeze · w², w = (cos∠(u, ±x) − cos α)/(1 − cos α) within α of the closing
+  /// axis: the full squeeze at the contact, smoothly nothing at α, so the dent is
+  /// wider than the pad and shows beside it (what the monitor can measure).
+  double dent_half_angle_deg = 0;
   double width_m = 0.032;         ///< across the pad (G's y)
   double thickness_m = 0.010;     ///< outward of the contact plane (G's x)
   double wrap_m = 0.008;          ///< inward of the contact plane, around the fruit
@@ -127,6 +133,15 @@ struct StereoRigSpec {
 
   /// 320×240 with f = 280 px, otherwise the defaults.
   static StereoRigSpec qvga();
+  /// The rig as mounted on the simulated cell (SimCell::make_stereo_camera, and
+  /// calib/sim_nominal_hand_stereo.yaml gives its pose): swung 40° round towards
+  /// the +x finger, so that finger's contact face is seen obliquely, with the
+  /// narrow pads of a soft pneumatic gripper's fingers (14 mm wide, wrapping 2 mm),
+  /// soft pads that conform, so the fruit takes a smooth dent 55° wide round each
+  /// contact (dent_half_angle_deg), which shows beside the pad: what lets the
+  /// monitor see a dent grow. Side-on with rigid 32 mm pads (the defaults) the
+  /// contact is edge-on and the pads hide the whole flat face.
+  static StereoRigSpec on_cell();
   /// The principal point actually used (cx/cy < 0 resolved).
   double cx_used_px() const noexcept { return cx_px < 0 ? (width_px - 1) / 2.0 : cx_px; }
   double cy_used_px() const noexcept { return cy_px < 0 ? (height_px - 1) / 2.0 : cy_px; }
@@ -200,7 +215,9 @@ struct ContactTruth {
   double indentation_mm = 0;     ///< of each contact (= the squeeze)
   double width_m = 0;            ///< between the two contact planes
   double free_width_m = 0;       ///< the same before the squeeze (the diameter)
-  double contact_radius_y_m = 0;  ///< of each flat contact face (an ellipse): its semi-axis along G's y
+  /// Of each flat contact face (an ellipse), or of a soft dent's core (where it is
+  /// deeper than half the squeeze): its semi-axis along G's y
+  double contact_radius_y_m = 0;
   double contact_radius_z_m = 0;  ///< ... and along G's z
   std::array<Eigen::Vector3d, 2> centre_gripper_m;  ///< contact face centres, G frame: [0] at +x, [1] at −x
 };
