@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <mutex>
 #include <thread>
@@ -20,25 +22,96 @@ std::int32_t next_sequence(std::int32_t s) { return s >= kMaxSequence ? 1 : s + 
 }  // namespace
 
 struct Arm::Impl {
+  using Clock = std::chrono::steady_clock;
+
   std::unique_ptr<ArmTransport> transport;
   ProgramLoader loader;
   ArmOptions options;
 
-  mutable std::mutex mutex;  // guards everything below and serialises transport writes
-  std::condition_variable wake;
+  // No transport I/O (open, close, write: connects, request timeouts) is ever
+  // done under `mutex`, so lifecycle(), stop() and the other short calls never
+  // wait behind a connect to an unreachable controller. Lock order: link_mutex, then mutex.
+  std::mutex link_mutex;   // one transport open()/close() at a time: connect(), the supervisor, disconnect()
+  mutable std::mutex mutex;  // guards everything below; held only for short, never across I/O
+  std::condition_variable wake;     // to the supervisor: quit, lifecycle changed
+  std::condition_variable written;  // a writer finished (writing went false)
   Lifecycle lifecycle = Lifecycle::disconnected;
   std::string problem;
   CommandBlock block;
+  // The block is written by whichever thread changed it, one writer at a time,
+  // always whole and always the newest (so the robot never sees an older
+  // sequence after a newer one). A thread that finds a write in flight leaves
+  // its change to that writer, which keeps writing until the newest is out.
+  std::uint64_t block_version = 0;    // +1 per change of `block`
+  std::uint64_t written_version = 0;  // the newest version known to be on the link
+  bool writing = false;
+  bool stop_pending_said = false;  // "stop recorded while the link is down" said for this outage
   bool program_loaded = false;
   int reconnects = 0;
   bool quit = false;
   std::thread supervisor;
 
-  void write_locked() {
-    transport->write(block);
+  // The progress lease (require_progress): 0 = off. Atomics: report_progress()
+  // is called often from the cell loop and must stay cheap and lock-free.
+  std::atomic<double> progress_within_s{0.0};
+  std::atomic<Clock::rep> last_progress{0};
+  bool heartbeat_withheld = false;  // supervisor only
+
+  void changed() { ++block_version; }
+
+  /// Writes the newest block until it is on the link. `lock` holds `mutex` on
+  /// entry and on return (also when the write throws); it is released during
+  /// the write. With another write in flight: wait == false leaves this change
+  /// to that writer (it writes until the newest block is out) and returns at
+  /// once; wait == true waits for it and writes only if the change is not out
+  /// yet. target_only: the one unwritten change is the servo target, which
+  /// write_target() rewrites alone. Throws what the transport throws.
+  void deliver(std::unique_lock<std::mutex>& lock, bool wait, bool target_only = false) {
+    const std::uint64_t mine = block_version;
+    if (writing) {
+      if (!wait) return;
+      written.wait(lock, [&] { return !writing; });
+      if (written_version >= mine) return;
+    }
+    writing = true;
+    bool first = true;
+    try {
+      while (written_version != block_version) {
+        const bool only_target = first && target_only && written_version + 1 == block_version;
+        first = false;
+        const CommandBlock b = block;
+        const std::uint64_t v = block_version;
+        lock.unlock();
+        try {
+          if (only_target) transport->write_target(b);
+          else transport->write(b);
+        } catch (...) {
+          lock.lock();
+          throw;
+        }
+        lock.lock();
+        written_version = v;
+      }
+    } catch (...) {
+      writing = false;
+      written.notify_all();
+      throw;
+    }
+    writing = false;
+    written.notify_all();
+  }
+
+  /// The block for a link just opened: no command carried over from before
+  /// (a program that restarted must not replay the last one), except a stop
+  /// requested while the link was down. Under `mutex`.
+  void prepare_block_for_new_link() {
+    if (block.code != regs::CommandCode::stop) block.code = regs::CommandCode::none;
+    changed();
+    stop_pending_said = false;
   }
 
   /// Is the newest state older than two heartbeat periods (or is the link closed)?
+  /// Transport reads only: called without `mutex`.
   bool link_lost(std::string& why) const {
     if (!transport->is_open()) {
       why = transport->problem().empty() ? "link closed" : transport->problem();
@@ -47,7 +120,7 @@ struct Arm::Impl {
     const auto s = transport->latest();
     const double limit_s = 2.0 * options.heartbeat_period_s;
     if (!s) return false;
-    const double age_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - s->received).count();
+    const double age_s = std::chrono::duration<double>(Clock::now() - s->received).count();
     if (age_s > limit_s) {
       why = fmt::format("no state from {} for {:.0f} ms (limit: two heartbeat periods, {:.0f} ms)", transport->describe(),
                         age_s * 1e3, limit_s * 1e3);
@@ -57,11 +130,69 @@ struct Arm::Impl {
   }
 
   void wait_first_state(double timeout_s) {
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
     while (!transport->latest()) {
-      if (std::chrono::steady_clock::now() > deadline)
+      if (Clock::now() > deadline)
         throw TimeoutError(fmt::format("{}: no robot state received after connecting", transport->describe()), timeout_s);
       transport->wait_for_next(0.05);
+    }
+  }
+
+  void report_progress() noexcept { last_progress.store(Clock::now().time_since_epoch().count()); }
+
+  /// Whether the heartbeat may go on: always without a lease; with one, only
+  /// while the loop holding it reported progress within the lease. Supervisor only.
+  bool progress_ok() {
+    const double within_s = progress_within_s.load();
+    bool ok = true;
+    double quiet_s = 0;
+    if (within_s > 0) {
+      quiet_s = std::chrono::duration<double>(Clock::now() - Clock::time_point(Clock::duration(last_progress.load())))
+                    .count();
+      ok = quiet_s <= within_s;
+    }
+    if (!ok && !heartbeat_withheld) {
+      spdlog::error("arm: cell loop made no progress for {:.0f} ms (lease {:.0f} ms); heartbeat withheld so the "
+                    "robot's watchdog stops the arm",
+                    quiet_s * 1e3, within_s * 1e3);
+    } else if (ok && heartbeat_withheld) {
+      spdlog::warn("arm: progress again; heartbeat resumed (after a watchdog trip the robot program waits for a new "
+                   "command)");
+    }
+    heartbeat_withheld = !ok;
+    return ok;
+  }
+
+  /// One reconnect attempt, without `mutex` held. Returns "" or why it failed.
+  std::string try_reconnect() {
+    std::lock_guard link(link_mutex);
+    {
+      std::lock_guard lock(mutex);
+      if (quit || lifecycle != Lifecycle::disconnected) return "";  // connect() was first
+    }
+    try {
+      // The program is loaded again and the recipes re-created by open(), but
+      // the arm stays `connected`: motion needs an explicit activate().
+      transport->open();
+      bool reload = false;
+      {
+        std::unique_lock lock(mutex);
+        prepare_block_for_new_link();
+        deliver(lock, true);
+        reload = program_loaded && loader;
+      }
+      wait_first_state(options.connect_timeout_s);
+      if (reload) loader();
+      std::lock_guard lock(mutex);
+      lifecycle = Lifecycle::connected;
+      ++reconnects;
+      problem.clear();
+      spdlog::info("arm: reconnected to {} (reconnect #{}); activate again to resume motion", transport->describe(),
+                   reconnects);
+      return "";
+    } catch (const std::exception& e) {
+      transport->close();
+      return e.what();
     }
   }
 
@@ -70,58 +201,54 @@ struct Arm::Impl {
     double backoff_s = options.reconnect_backoff_initial_s;
     while (!quit) {
       if (lifecycle != Lifecycle::disconnected) {
+        lock.unlock();
         std::string why;
-        if (link_lost(why)) {
+        const bool lost = link_lost(why);
+        lock.lock();
+        if (quit) break;
+        if (lost) {
           spdlog::warn("arm: link lost: {}; arm is no longer active, reconnecting", why);
           problem = "link lost: " + why;
           lifecycle = Lifecycle::disconnected;
           // Closing may wait for a blocked request to time out: readers of the
           // lifecycle must see "disconnected" meanwhile, so not under the lock.
           lock.unlock();
-          transport->close();
+          {
+            std::lock_guard link(link_mutex);
+            transport->close();
+          }
           lock.lock();
           backoff_s = options.reconnect_backoff_initial_s;
-        } else {
+          continue;
+        }
+        if (progress_ok()) {
           ++block.heartbeat;
+          changed();
+        }
+        // Also without a heartbeat: a change another thread could not write
+        // (a stop while a write was in flight that then failed) goes out here.
+        if (written_version != block_version) {
           try {
-            write_locked();
-          } catch (const Error& e) {
+            deliver(lock, false);
+          } catch (const std::exception& e) {
             spdlog::warn("arm: heartbeat write failed: {}", e.what());
           }
         }
         wake.wait_for(lock, std::chrono::duration<double>(options.heartbeat_period_s), [&] { return quit; });
         continue;
       }
-      if (!options.auto_reconnect || quit) {
+      if (!options.auto_reconnect) {
         wake.wait(lock, [&] { return quit || lifecycle != Lifecycle::disconnected; });
         continue;
       }
-      // Reconnect with exponential backoff. The program is loaded again and the
-      // recipes re-created by open(), but the arm stays `connected`: motion needs
-      // an explicit activate().
+      // Reconnect with exponential backoff.
       wake.wait_for(lock, std::chrono::duration<double>(backoff_s), [&] { return quit; });
       if (quit) break;
-      try {
-        transport->open();
-        block.code = regs::CommandCode::none;
-        write_locked();
-        lock.unlock();
-        try {
-          wait_first_state(options.connect_timeout_s);
-          if (program_loaded && loader) loader();
-        } catch (...) {
-          lock.lock();
-          throw;
-        }
-        lock.lock();
-        lifecycle = Lifecycle::connected;
-        ++reconnects;
-        problem.clear();
-        spdlog::info("arm: reconnected to {} (reconnect #{}); activate again to resume motion", transport->describe(),
-                     reconnects);
-      } catch (const Error& e) {
-        transport->close();
-        problem = fmt::format("reconnect failed: {}", e.what());
+      lock.unlock();
+      const std::string failure = try_reconnect();
+      lock.lock();
+      if (!failure.empty()) {
+        problem = fmt::format("reconnect failed: {}", failure);
         spdlog::warn("arm: {} (next try in {:.1f} s)", problem, std::min(backoff_s * 2, options.reconnect_backoff_max_s));
         backoff_s = std::min(backoff_s * 2, options.reconnect_backoff_max_s);
       }
@@ -140,14 +267,19 @@ Arm::Arm(std::unique_ptr<ArmTransport> transport, ProgramLoader loader, ArmOptio
 Arm::~Arm() { disconnect(); }
 
 void Arm::connect() {
-  std::unique_lock lock(impl_->mutex);
-  if (impl_->lifecycle != Lifecycle::disconnected) return;
+  std::lock_guard link(impl_->link_mutex);
+  {
+    std::lock_guard lock(impl_->mutex);
+    if (impl_->lifecycle != Lifecycle::disconnected) return;
+  }
   impl_->transport->open();
-  impl_->block.code = regs::CommandCode::none;
-  impl_->write_locked();
-  lock.unlock();
+  {
+    std::unique_lock lock(impl_->mutex);
+    impl_->prepare_block_for_new_link();
+    impl_->deliver(lock, true);
+  }
   impl_->wait_first_state(impl_->options.connect_timeout_s);
-  lock.lock();
+  std::lock_guard lock(impl_->mutex);
   impl_->lifecycle = Lifecycle::connected;
   impl_->problem.clear();
   if (!impl_->supervisor.joinable()) {
@@ -173,6 +305,8 @@ void Arm::activate() {
   const double timeout_s = impl_->options.program_start_timeout_s;
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
+    // A bounded wait on the caller's thread, which is alive: progress.
+    impl_->report_progress();
     const auto s = impl_->transport->wait_for_next(0.05);
     if (s && s->contract_version == regs::kContractVersion) {
       if (s->protective_stop)
@@ -192,13 +326,15 @@ void Arm::activate() {
                                      regs::kContractVersion, impl_->transport->describe()),
                          timeout_s);
   }
-  std::lock_guard lock(impl_->mutex);
+  std::unique_lock lock(impl_->mutex);
   if (impl_->lifecycle != Lifecycle::connected) throw LinkError("arm: link lost during activation");
   // The setpoint starts at the actual pose: nothing commanded before a stop,
   // a fault or a reconnect (a servo target, say) can be carried into motion.
   if (const auto s = impl_->transport->latest()) impl_->block.target = s->tcp_pose;
   impl_->block.code = regs::CommandCode::none;
-  impl_->write_locked();
+  impl_->changed();
+  impl_->deliver(lock, true);
+  if (impl_->lifecycle != Lifecycle::connected) throw LinkError("arm: link lost during activation");
   impl_->lifecycle = Lifecycle::active;
   spdlog::info("arm: active (program contract v{}, watchdog {} ms)", regs::kContractVersion,
                impl_->block.watchdog_timeout_ms);
@@ -219,8 +355,11 @@ void Arm::disconnect() noexcept {
     impl_->wake.notify_all();
   }
   if (impl_->supervisor.joinable()) impl_->supervisor.join();
+  {
+    std::lock_guard link(impl_->link_mutex);
+    impl_->transport->close();
+  }
   std::lock_guard lock(impl_->mutex);
-  impl_->transport->close();
   impl_->lifecycle = Lifecycle::disconnected;
 }
 
@@ -228,6 +367,21 @@ Lifecycle Arm::lifecycle() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->lifecycle;
 }
+
+void Arm::require_progress(double within_s) {
+  if (!std::isfinite(within_s) || within_s <= 0)
+    throw InputError(fmt::format("arm: require_progress: within_s = {} must be a positive number of seconds", within_s));
+  impl_->report_progress();  // the lease starts now
+  impl_->progress_within_s.store(within_s);
+  spdlog::debug("arm: heartbeat now requires progress within {:.0f} ms", within_s * 1e3);
+}
+
+void Arm::release_progress() noexcept { impl_->progress_within_s.store(0.0); }
+
+void Arm::report_progress() noexcept { impl_->report_progress(); }
+
+ProgressLease::ProgressLease(Arm& arm, double within_s) : arm_(arm) { arm_.require_progress(within_s); }
+ProgressLease::~ProgressLease() { arm_.release_progress(); }
 
 std::optional<ArmState> Arm::state() const { return impl_->transport->latest(); }
 
@@ -251,7 +405,8 @@ int Arm::reconnect_count() const {
 
 std::int32_t Arm::send(const MotionCommand& c) {
   guard_.check(c.code, c.target, c.speed, c.acceleration);
-  std::lock_guard lock(impl_->mutex);
+  impl_->report_progress();
+  std::unique_lock lock(impl_->mutex);
   if (impl_->lifecycle != Lifecycle::active)
     throw CommandRejected(fmt::format("command rejected: arm is {}, not active{}", to_string(impl_->lifecycle),
                                       impl_->problem.empty() ? "" : " (" + impl_->problem + ")"));
@@ -263,12 +418,15 @@ std::int32_t Arm::send(const MotionCommand& c) {
   impl_->block.target = c.target;
   impl_->block.speed = c.speed;
   impl_->block.acceleration = c.acceleration;
-  impl_->write_locked();
-  return impl_->block.sequence;
+  impl_->changed();
+  const std::int32_t sequence = impl_->block.sequence;
+  impl_->deliver(lock, true);
+  return sequence;
 }
 
 void Arm::update_servo_target(std::int32_t sequence, const UrPose& target) {
-  std::lock_guard lock(impl_->mutex);
+  impl_->report_progress();
+  std::unique_lock lock(impl_->mutex);
   if (impl_->lifecycle != Lifecycle::active)
     throw CommandRejected(fmt::format("servo target rejected: arm is {}, not active{}", to_string(impl_->lifecycle),
                                       impl_->problem.empty() ? "" : " (" + impl_->problem + ")"));
@@ -285,13 +443,18 @@ void Arm::update_servo_target(std::int32_t sequence, const UrPose& target) {
     throw CommandRejected(fmt::format("servo target rejected: command {} failed on the robot: {}", sequence,
                                       to_string(s->program_error)));
   impl_->block.target = target;
-  impl_->transport->write_target(impl_->block);
+  impl_->changed();
+  impl_->deliver(lock, true, /*target_only=*/true);
 }
 
 ArmState Arm::wait_until_done(std::int32_t sequence, double timeout_s) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   for (;;) {
     const auto s = impl_->transport->wait_for_next(0.05);
+    // Waiting on a command the robot is executing is progress of the caller's
+    // loop (its thread is alive and the wait is bounded by timeout_s): a long
+    // legitimate move must not let the progress lease lapse.
+    if (s) impl_->report_progress();
     if (s && s->ack_sequence == sequence) {
       switch (s->program_state) {
         case regs::ProgramState::done: return *s;
@@ -313,13 +476,15 @@ ArmState Arm::wait_until_done(std::int32_t sequence, double timeout_s) {
 
 void Arm::set_valve_output(bool energised, double confirm_timeout_s) {
   using regs::ValveOutput;
+  impl_->report_progress();
   const auto write = [&](bool on) {
-    std::lock_guard lock(impl_->mutex);
+    std::unique_lock lock(impl_->mutex);
     if (!impl_->transport->is_open())
       throw LinkError(fmt::format("valve output: {} is not connected ({})", impl_->transport->describe(),
                                   impl_->problem.empty() ? "link down" : impl_->problem));
     impl_->block.valve = on ? 1 : 0;
-    impl_->write_locked();
+    impl_->changed();
+    impl_->deliver(lock, true);
   };
   // Waits for the program to report `want` (a vent is also satisfied by the
   // latch, or by no program at all: nothing can be energised then).
@@ -347,6 +512,7 @@ void Arm::set_valve_output(bool energised, double confirm_timeout_s) {
       }
       s = impl_->transport->wait_for_next(0.02);
       if (!s) s = impl_->transport->latest();
+      impl_->report_progress();  // a bounded wait on the caller's thread
     }
   };
   if (energised && confirm_timeout_s > 0) {
@@ -360,14 +526,27 @@ void Arm::set_valve_output(bool energised, double confirm_timeout_s) {
   if (confirm_timeout_s > 0) confirm(energised ? ValveOutput::energised : ValveOutput::vented, true);
 }
 
+// Never waits on I/O that another thread started: with the link down (a
+// reconnect may be hanging in a connect) the stop is recorded in the block and
+// goes out first thing on the new link; the robot program's watchdog stops the
+// arm meanwhile. With a write in flight, that writer sends the stop right after.
 void Arm::stop(double acceleration_m_s2) noexcept {
   try {
-    std::lock_guard lock(impl_->mutex);
-    if (!impl_->transport->is_open()) return;
+    std::unique_lock lock(impl_->mutex);
     impl_->block.code = regs::CommandCode::stop;
     impl_->block.sequence = next_sequence(impl_->block.sequence);
     impl_->block.acceleration = std::clamp(acceleration_m_s2, 0.1, guard_.limits().max_acceleration_m_s2);
-    impl_->write_locked();
+    impl_->changed();
+    if (!impl_->transport->is_open()) {
+      if (!impl_->stop_pending_said) {
+        spdlog::warn("arm: stop requested while the link to {} is down: recorded, sent when the link is back (the "
+                     "robot program's watchdog stops the arm meanwhile)",
+                     impl_->transport->describe());
+        impl_->stop_pending_said = true;
+      }
+      return;
+    }
+    impl_->deliver(lock, false);
   } catch (const std::exception& e) {
     spdlog::error("arm: stop could not be sent: {}", e.what());
   }

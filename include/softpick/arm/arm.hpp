@@ -58,8 +58,11 @@ class ArmCommander {
   /// Checked by the CommandGuard like send(). Throws CommandRejected (not active,
   /// `sequence` is not the latest command or not servo_linear, failed checks) or LinkError.
   virtual void update_servo_target(std::int32_t sequence, const UrPose& target) = 0;
-  /// Sends a stop (decelerate at acceleration [m/s²]) and returns at once. Allowed
-  /// whenever the link is up, even when not active or in protective stop.
+  /// Sends a stop (decelerate at acceleration [m/s²]) and returns at once, never
+  /// waiting on a connect or on another thread's write. Allowed whenever the link
+  /// is up, even when not active or in protective stop; with the link down it is
+  /// recorded and sent first thing on the next link (the robot program's
+  /// watchdog stops the arm meanwhile).
   virtual void stop(double acceleration_m_s2 = 2.0) noexcept = 0;
 };
 
@@ -164,10 +167,38 @@ class Arm final : public ArmStateReader, public ArmCommander {
   /// How many times the link was found lost and re-established.
   int reconnect_count() const;
 
+  /// The progress lease, off by default (calibration tools, tests). Once
+  /// required, the heartbeat that keeps the robot program's watchdog from
+  /// stopping the arm is sent only while report_progress() was called within
+  /// the last within_s [s]: a control loop that hangs (a stuck frame, a
+  /// deadlock) then lets the robot's watchdog stop the arm instead of the
+  /// supervisor feeding it regardless. Commander calls (send,
+  /// update_servo_target, set_valve_output) and the bounded waits of
+  /// wait_until_done() and activate() count as progress, so a long legitimate
+  /// move does not lapse it. Throws InputError unless within_s is finite and > 0.
+  void require_progress(double within_s);
+  /// Ends the lease: the heartbeat no longer depends on progress.
+  void release_progress() noexcept;
+  /// Called by the loop holding the lease, each iteration and inside long waits.
+  /// Cheap and lock-free; any thread.
+  void report_progress() noexcept;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
   CommandGuard guard_;
+};
+
+/// Scoped Arm::require_progress(within_s): released on destruction.
+class ProgressLease {
+ public:
+  ProgressLease(Arm& arm, double within_s);
+  ~ProgressLease();
+  ProgressLease(const ProgressLease&) = delete;
+  ProgressLease& operator=(const ProgressLease&) = delete;
+
+ private:
+  Arm& arm_;
 };
 
 }  // namespace softpick

@@ -2,6 +2,7 @@
 // the program's contract registers; the command block is written in one request.
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <mutex>
@@ -19,16 +20,21 @@ class ModbusTransport final : public ArmTransport {
   ModbusTransport(LinkEndpoint endpoint, double poll_period_s) : endpoint_(std::move(endpoint)), poll_period_s_(poll_period_s) {}
   ~ModbusTransport() override { close(); }
 
+  // The connect and the first read run on a client of their own, outside
+  // io_mutex_: a write (a stop) on another thread fails at once on the closed
+  // link instead of waiting behind a connect to an unreachable controller.
   void open() override {
     close();
+    ModbusClient client;
+    client.connect(endpoint_.host, endpoint_.port, endpoint_.timeout_s);
+    const auto st = read_ur_robot_state(client);
     {
       std::lock_guard io(io_mutex_);
-      client_.connect(endpoint_.host, endpoint_.port, endpoint_.timeout_s);
-      const auto st = read_ur_robot_state(client_);
-      version_ = fmt::format("{}.{}", st.controller_version_major, st.controller_version_minor);
+      client_ = std::move(client);
     }
     {
       std::lock_guard lock(state_mutex_);
+      version_ = fmt::format("{}.{}", st.controller_version_major, st.controller_version_minor);
       problem_.clear();
       latest_.reset();
       open_ = true;
@@ -39,12 +45,15 @@ class ModbusTransport final : public ArmTransport {
   }
 
   void close() noexcept override {
+    {
+      // First, so writes fail fast instead of queueing behind the poller's last request.
+      std::lock_guard lock(state_mutex_);
+      open_ = false;
+    }
     quit_ = true;
     if (poller_.joinable()) poller_.join();
     std::lock_guard io(io_mutex_);
     client_.close();
-    std::lock_guard lock(state_mutex_);
-    open_ = false;
   }
 
   bool is_open() const override {
@@ -52,7 +61,10 @@ class ModbusTransport final : public ArmTransport {
     return open_;
   }
   std::string describe() const override { return fmt::format("modbus {}:{}", endpoint_.host, endpoint_.port); }
-  std::string controller_version() const override { return version_; }
+  std::string controller_version() const override {
+    std::lock_guard lock(state_mutex_);
+    return version_;
+  }
   std::string problem() const override {
     std::lock_guard lock(state_mutex_);
     return problem_;
@@ -66,9 +78,11 @@ class ModbusTransport final : public ArmTransport {
   std::optional<ArmState> wait_for_next(double timeout_s) const override {
     std::unique_lock lock(state_mutex_);
     const auto seen = count_;
-    if (!updated_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return count_ != seen || !open_; }))
+    // Only a new state ends the wait early: with the link down the caller waits
+    // out its timeout instead of returning at once and spinning on a dead link.
+    if (!updated_.wait_for(lock, std::chrono::duration<double>(std::max(0.0, timeout_s)),
+                           [&] { return count_ != seen; }))
       return std::nullopt;
-    if (count_ == seen) return std::nullopt;
     return latest_;
   }
 
@@ -93,6 +107,7 @@ class ModbusTransport final : public ArmTransport {
         static_cast<std::uint16_t>(b.heartbeat & 0xFFFF)};
     static_assert(regs::kMbSequence == regs::kMbCommandCode + 1 && regs::kMbHeartbeat == regs::kMbCommandCode + 2);
     static_assert(regs::kMbPoseFirst == regs::kMbHeartbeat + 1);
+    require_open();
     std::lock_guard io(io_mutex_);
     if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
     client_.write_registers(regs::kMbPoseFirst, r);
@@ -105,12 +120,20 @@ class ModbusTransport final : public ArmTransport {
   // Unchanged values are rewritten too: that is harmless to the reader.
   void write_target(const CommandBlock& b) override {
     const auto pose = modbus::command_registers_from_pose(b.target);
+    require_open();
     std::lock_guard io(io_mutex_);
     if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
     client_.write_registers(regs::kMbPoseFirst, pose);
   }
 
  private:
+  // A lost or closing link fails fast, before waiting for io_mutex_.
+  void require_open() const {
+    std::lock_guard lock(state_mutex_);
+    if (!open_)
+      throw LinkError(fmt::format("{}: not connected{}", describe(), problem_.empty() ? "" : " (" + problem_ + ")"));
+  }
+
   void poll() {
     while (!quit_) {
       const auto next = std::chrono::steady_clock::now() + std::chrono::duration<double>(poll_period_s_);

@@ -2,6 +2,11 @@
 // contract registers, one input recipe for the whole command block.
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+
 #include "softpick/arm/links.hpp"
 #include "softpick/arm/rtde/client.hpp"
 #include "softpick/core/errors.hpp"
@@ -50,47 +55,91 @@ class RtdeTransport final : public ArmTransport {
  public:
   RtdeTransport(LinkEndpoint endpoint, double frequency_hz) : endpoint_(std::move(endpoint)), frequency_hz_(frequency_hz) {}
 
+  // The new client is connected and set up on its own and published only once
+  // it streams; the old one is taken out first. A reader on another thread that
+  // still holds the old client keeps it alive until it lets go, so no client is
+  // destroyed while another thread uses it.
   void open() override {
-    client_ = std::make_unique<RtdeClient>();
-    client_->connect(endpoint_.host, static_cast<std::uint16_t>(endpoint_.port), endpoint_.timeout_s);
-    version_ = to_string(client_->controller_version());
-    client_->setup_outputs(output_names(), frequency_hz_);
-    inputs_ = client_->setup_inputs(input_names());
-    client_->start();
+    close();
+    auto client = std::make_shared<RtdeClient>();
+    client->connect(endpoint_.host, static_cast<std::uint16_t>(endpoint_.port), endpoint_.timeout_s);
+    auto version = to_string(client->controller_version());
+    client->setup_outputs(output_names(), frequency_hz_);
+    auto inputs = client->setup_inputs(input_names());
+    client->start();
+    {
+      std::lock_guard lock(mutex_);
+      link_ = std::make_shared<const Link>(Link{std::move(client), std::move(inputs)});
+      version_ = std::move(version);
+      ++generation_;
+    }
+    changed_.notify_all();
   }
 
+  // The client stays published (disconnected) so problem() can say why the link
+  // ended; readers see is_connected() == false.
   void close() noexcept override {
-    if (client_) client_->disconnect();
+    if (const auto l = current()) l->client->disconnect();
+    {
+      std::lock_guard lock(mutex_);
+      ++generation_;
+    }
+    changed_.notify_all();
   }
 
-  bool is_open() const override { return client_ && client_->is_connected(); }
+  bool is_open() const override {
+    const auto l = current();
+    return l && l->client->is_connected();
+  }
 
   std::string describe() const override { return fmt::format("rtde {}:{}", endpoint_.host, endpoint_.port); }
-  std::string controller_version() const override { return version_; }
-  std::string problem() const override { return client_ ? client_->last_error() : "not connected"; }
+  std::string controller_version() const override {
+    std::lock_guard lock(mutex_);
+    return version_;
+  }
+  std::string problem() const override {
+    const auto l = current();
+    return l ? l->client->last_error() : "not connected";
+  }
 
   std::optional<ArmState> latest() const override {
-    if (!client_) return std::nullopt;
-    const auto p = client_->latest();
+    const auto l = current();
+    if (!l) return std::nullopt;
+    const auto p = l->client->latest();
     if (!p) return std::nullopt;
     return to_state(*p);
   }
 
   std::optional<ArmState> wait_for_next(double timeout_s) const override {
-    if (!client_) return std::nullopt;
-    const auto p = client_->wait_for_next_package(timeout_s);
-    if (!p) return std::nullopt;
-    return to_state(*p);
+    const auto deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                             std::chrono::duration<double>(std::max(0.0, timeout_s)));
+    std::uint64_t generation = 0;
+    std::shared_ptr<const Link> l;
+    {
+      std::lock_guard lock(mutex_);
+      l = link_;
+      generation = generation_;
+    }
+    if (l && l->client->is_connected()) {
+      if (const auto p = l->client->wait_for_next_package(timeout_s)) return to_state(*p);
+    }
+    // No link (or it went down during the wait): wait out the timeout rather
+    // than return at once, or a caller polling in a loop spins and burns a core.
+    // A new link ends the wait early.
+    std::unique_lock lock(mutex_);
+    changed_.wait_until(lock, deadline, [&] { return generation_ != generation; });
+    return std::nullopt;
   }
 
   void write(const CommandBlock& b) override {
-    if (!client_) throw LinkError(describe() + ": not connected");
+    const auto l = current();
+    if (!l || !l->client->is_connected()) throw LinkError(describe() + ": not connected");
     std::vector<RtdeValue> v = {static_cast<std::int32_t>(b.code), b.sequence, b.heartbeat, b.watchdog_timeout_ms,
                                 b.valve};
     for (double x : b.target) v.emplace_back(x);
     v.emplace_back(b.speed);
     v.emplace_back(b.acceleration);
-    client_->send(inputs_, v);
+    l->client->send(l->inputs, v);
   }
 
   // One RTDE input package is applied whole, so the full block (same sequence)
@@ -116,10 +165,27 @@ class RtdeTransport final : public ArmTransport {
     return s;
   }
 
+  using Clock = std::chrono::steady_clock;
+
+  /// A connected client and the input recipe it set up: they are replaced together.
+  struct Link {
+    std::shared_ptr<RtdeClient> client;
+    InputRecipe inputs;
+  };
+
+  std::shared_ptr<const Link> current() const {
+    std::lock_guard lock(mutex_);
+    return link_;
+  }
+
   LinkEndpoint endpoint_;
   double frequency_hz_;
-  std::unique_ptr<RtdeClient> client_;
-  InputRecipe inputs_;
+  // Guards only the pointer swap and the fields below, never I/O: readers copy
+  // the pointer and use the client outside the lock.
+  mutable std::mutex mutex_;
+  mutable std::condition_variable changed_;  // a link was published or closed
+  std::shared_ptr<const Link> link_;
+  std::uint64_t generation_ = 0;
   std::string version_;
 };
 

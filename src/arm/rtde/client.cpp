@@ -86,6 +86,7 @@ struct RtdeClient::Link {
   bool connected = false;
   std::string last_error;
   std::deque<Frame> replies;
+  std::optional<std::uint8_t> awaited;  // the reply type request() waits for: never dropped first
   std::shared_ptr<const OutputDecoder> decoder;
   std::optional<OutputPackage> latest;
   std::uint64_t count = 0;
@@ -96,18 +97,25 @@ struct RtdeClient::Link {
   std::size_t interval_filled = 0;
   bool interval_gap = true;  // the next arrival starts a new interval series
   std::deque<TextMessage> texts;
+  // Frames dropped from the bounded queues since connect(): a controller (or
+  // anything else on the port) flooding frames nobody reads must not grow the
+  // client's memory without bound.
+  std::uint64_t dropped_replies = 0;
+  std::uint64_t dropped_texts = 0;
 
   std::mutex callback_mutex;
   std::function<void(const OutputPackage&)> callback;
   std::string callback_error;
 
   std::size_t max_texts = 256;
+  std::size_t max_replies = 64;
 
-  void reset(std::size_t history, std::size_t max_text_messages) {
+  void reset(std::size_t history, std::size_t max_text_messages, std::size_t max_pending_replies) {
     std::lock_guard lock(mutex);
     connected = false;
     last_error.clear();
     replies.clear();
+    awaited.reset();
     decoder.reset();
     latest.reset();
     count = 0;
@@ -118,7 +126,10 @@ struct RtdeClient::Link {
     interval_filled = 0;
     interval_gap = true;
     texts.clear();
-    max_texts = max_text_messages;
+    dropped_replies = 0;
+    dropped_texts = 0;
+    max_texts = std::max<std::size_t>(max_text_messages, 1);
+    max_replies = std::max<std::size_t>(max_pending_replies, 1);
     protocol_version = 0;
   }
 
@@ -158,9 +169,27 @@ struct RtdeClient::Link {
       case PacketType::data_package: on_data(frame); return;
       case PacketType::text_message: on_text(frame); return;
       default: {
+        // Replies wait here for request(), which takes one per request; anything
+        // beyond max_replies is unsolicited: the oldest goes.
+        bool first_drop = false;
+        const auto type = frame.type;
         {
           std::lock_guard lock(mutex);
           replies.push_back(std::move(frame));
+          while (replies.size() > max_replies) {
+            // The oldest frame that is not the awaited reply: a flood must not
+            // crowd out the answer a request is waiting for.
+            auto victim = std::find_if(replies.begin(), replies.end(),
+                                       [&](const Frame& f) { return !awaited || f.type != *awaited; });
+            if (victim == replies.end()) victim = replies.begin();
+            replies.erase(victim);
+            if (dropped_replies++ == 0) first_drop = true;
+          }
+        }
+        if (first_drop) {
+          spdlog::warn("RTDE {}: more than {} control frames nobody asked for (the latest: {}): dropping the oldest "
+                       "(said once per connection; RtdeClient::dropped_frame_count() counts them)",
+                       peer, max_replies, packet_type_name(type));
         }
         cv.notify_all();
       }
@@ -244,9 +273,20 @@ struct RtdeClient::Link {
     } else {
       spdlog::warn("RTDE {} {} [{}] {}", peer, level_name(m.level), m.source, m.message);
     }
-    std::lock_guard lock(mutex);
-    texts.push_back(std::move(m));
-    while (texts.size() > max_texts) texts.pop_front();
+    bool first_drop = false;
+    {
+      std::lock_guard lock(mutex);
+      texts.push_back(std::move(m));
+      while (texts.size() > max_texts) {
+        texts.pop_front();
+        if (dropped_texts++ == 0) first_drop = true;
+      }
+    }
+    if (first_drop) {
+      spdlog::warn("RTDE {}: more than {} text messages not taken: dropping the oldest (said once per connection; "
+                   "RtdeClient::dropped_frame_count() counts them)",
+                   peer, max_texts);
+    }
   }
 
   void send(std::span<const std::uint8_t> packet, double timeout_s) {
@@ -276,7 +316,7 @@ struct RtdeClient::Link {
 // ---- RtdeClient ---------------------------------------------------------------------
 
 RtdeClient::RtdeClient(RtdeClientOptions options) : options_(options), link_(std::make_unique<Link>()) {
-  link_->reset(options_.arrival_history, options_.max_text_messages);
+  link_->reset(options_.arrival_history, options_.max_text_messages, options_.max_pending_replies);
 }
 
 RtdeClient::~RtdeClient() { disconnect(); }
@@ -284,8 +324,13 @@ RtdeClient::~RtdeClient() { disconnect(); }
 void RtdeClient::connect(const std::string& host, std::uint16_t port, double timeout_s) {
   disconnect();
   Link& l = *link_;
-  l.reset(options_.arrival_history, options_.max_text_messages);
-  l.socket = net::TcpSocket::connect(host, port, timeout_s);
+  l.reset(options_.arrival_history, options_.max_text_messages, options_.max_pending_replies);
+  auto socket = net::TcpSocket::connect(host, port, timeout_s);
+  {
+    // A sender on another thread reads the socket under send_mutex.
+    std::lock_guard send_lock(l.send_mutex);
+    l.socket = std::move(socket);
+  }
   l.peer = l.socket.peer();
   l.stop = false;
   {
@@ -317,7 +362,12 @@ void RtdeClient::disconnect() {
   l.stop = true;
   l.socket.shutdown();
   if (l.thread.joinable()) l.thread.join();
-  l.socket.close();
+  {
+    // Not under a send in flight on another thread (send() may be called from
+    // any thread): its descriptor could be reused by the next connection.
+    std::lock_guard send_lock(l.send_mutex);
+    l.socket.close();
+  }
   {
     std::lock_guard lock(l.mutex);
     if (l.connected) l.last_error.clear();  // a clean, requested close
@@ -346,7 +396,16 @@ Frame RtdeClient::request(const std::vector<std::uint8_t>& packet, PacketType re
   {
     std::lock_guard lock(l.mutex);
     l.replies.clear();  // late answers to an earlier, timed-out request
+    l.awaited = static_cast<std::uint8_t>(reply_type);
   }
+  struct AwaitEnd {
+    Link& l;
+    ~AwaitEnd() {
+      std::lock_guard lock(l.mutex);
+      l.awaited.reset();
+    }
+  };
+  const AwaitEnd await_end{l};
   l.send(packet, options_.request_timeout_s);
   std::unique_lock lock(l.mutex);
   const auto deadline = Clock::now() + to_duration(options_.request_timeout_s);
@@ -546,6 +605,11 @@ void RtdeClient::reset_arrival_stats() {
   link_->interval_next = 0;
   link_->interval_filled = 0;
   link_->interval_gap = true;
+}
+
+std::uint64_t RtdeClient::dropped_frame_count() const {
+  std::lock_guard lock(link_->mutex);
+  return link_->dropped_replies + link_->dropped_texts;
 }
 
 std::vector<TextMessage> RtdeClient::take_text_messages() {

@@ -106,6 +106,9 @@ struct RtdeClientOptions {
   std::size_t arrival_history = 16384;
   /// Text messages kept until take_text_messages() (oldest dropped beyond).
   std::size_t max_text_messages = 256;
+  /// Control frames (replies, unknown types) kept for request() to find its
+  /// reply among; a request takes one, so more are unsolicited: oldest dropped beyond.
+  std::size_t max_pending_replies = 64;
 };
 
 /// Thread safety: connect(), disconnect() and the setup calls belong to one
@@ -180,6 +183,10 @@ class RtdeClient {
   ArrivalStats arrival_stats() const;
   /// Forgets the recorded arrival intervals (e.g. after a warm-up).
   void reset_arrival_stats();
+
+  /// Frames dropped since connect() because a bounded queue was full (text
+  /// messages beyond max_text_messages, control frames beyond max_pending_replies).
+  std::uint64_t dropped_frame_count() const;
 
   /// Takes (and clears) the text messages received so far, oldest first.
   std::vector<TextMessage> take_text_messages();
