@@ -110,3 +110,9 @@ endif()
 if(SOFTPICK_BUILD_BENCH)
   add_subdirectory(tests/bench)
 endif()
+
+# ---- fuzzing (clang, libFuzzer; its own build folder, see tests/fuzz/CMakeLists.txt) ----
+option(SOFTPICK_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only; instruments every part)" OFF)
+if(SOFTPICK_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

@@ -96,6 +96,18 @@ void save_hand_eye(const fs::path& path, const HandEyeCalibration& calibration) 
       out << "residual_mm" << calibration.residual_mm;
       out << "residual_deg" << calibration.residual_deg;
       out.release();
+    }, [&](const fs::path& temp) {
+      calib_detail::verify_written(temp, path, [&](const calib_detail::WrittenFile& f) {
+        f.has_keys({kTransformKey, "method", "refined", "poses_used", "residual_mm", "residual_deg"});
+        const HandEyeCalibration read = read_hand_eye(temp, f.text);
+        for (int r = 0; r < 4; ++r)
+          for (int c = 0; c < 4; ++c) f.same(kTransformKey, Te(r, c), read.T_flange_camera.matrix()(r, c));
+        f.same("method", calibration.method, read.method);
+        f.same("refined", calibration.refined ? 1.0 : 0.0, read.refined ? 1.0 : 0.0);
+        f.same("poses_used", calibration.poses_used, read.poses_used);
+        f.same("residual_mm", calibration.residual_mm, read.residual_mm);
+        f.same("residual_deg", calibration.residual_deg, read.residual_deg);
+      });
     });
   } catch (const cv::Exception& e) {
     throw Error(fmt::format("cannot write '{}': {}", path.string(), e.what()));

@@ -62,6 +62,17 @@ void save_hand_stereo(const fs::path& path, const HandStereoCalibration& c) {
       out << kKey << T << "method" << c.method << "disagreement_mm" << c.disagreement_mm << "disagreement_deg"
           << c.disagreement_deg;
       out.release();
+    }, [&](const fs::path& temp) {
+      calib_detail::verify_written(temp, path, [&](const calib_detail::WrittenFile& f) {
+        f.has_keys({kKey, "method", "disagreement_mm", "disagreement_deg"});
+        const HandStereoCalibration read = read_hand_stereo(temp, f.text);
+        for (int r = 0; r < 4; ++r)
+          for (int col = 0; col < 4; ++col)
+            f.same(kKey, c.T_gripper_rect.matrix()(r, col), read.T_gripper_rect.matrix()(r, col));
+        f.same("method", c.method, read.method);
+        f.same("disagreement_mm", c.disagreement_mm, read.disagreement_mm);
+        f.same("disagreement_deg", c.disagreement_deg, read.disagreement_deg);
+      });
     });
   } catch (const cv::Exception& e) {
     throw Error(fmt::format("cannot write '{}': {}", path.string(), e.what()));

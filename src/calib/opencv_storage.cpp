@@ -64,6 +64,13 @@ OpenCvDocument::OpenCvDocument(const std::filesystem::path& path, const std::str
     storage_.open(text_, cv::FileStorage::READ | cv::FileStorage::MEMORY);
   } catch (const cv::Exception& e) {
     throw_parse_error(file_, e, line_offset_);
+  } catch (const std::exception& e) {
+    // OpenCV's parser also fails with standard exceptions: 4.6 throws
+    // std::length_error for an empty key ("   : x" inside a map).
+    throw CalibrationError(file_, 0, "",
+                           fmt::format("not valid OpenCV FileStorage YAML (OpenCV's parser failed: {}); look for an "
+                                       "empty key (': value') or other malformed YAML",
+                                       e.what()));
   }
   if (!storage_.isOpened()) throw CalibrationError(file_, 0, "", "OpenCV cannot open the file as FileStorage YAML");
   const cv::FileNode root = storage_.root();
@@ -207,6 +214,52 @@ std::vector<std::string> OpenCvDocument::read_string_list(const std::string& key
     values.push_back(e.string());
   }
   return values;
+}
+
+namespace {
+
+[[noreturn]] void fail_read_back(const WrittenFile& f, const std::string& what) {
+  throw Error(fmt::format("cannot write '{}': the file written does not read back ({}); the previous file is kept",
+                          f.path.string(), what));
+}
+
+}  // namespace
+
+void WrittenFile::same(const std::string& key, double written, double read) const {
+  // OpenCV writes doubles with 17 significant digits, which read back exactly;
+  // the margin only absorbs a libc that rounds the last digit differently.
+  const double tolerance = 1e-12 * std::max(1.0, std::abs(written));
+  if (!(std::abs(written - read) <= tolerance))
+    fail_read_back(*this, fmt::format("key '{}' reads {}, {} was written", key, number_text(read), number_text(written)));
+}
+
+void WrittenFile::same(const std::string& key, const std::string& written, const std::string& read) const {
+  if (written != read)
+    fail_read_back(*this, fmt::format("key '{}' reads {}, {} was written", key, quoted_excerpt(read),
+                                      quoted_excerpt(written)));
+}
+
+void WrittenFile::same_count(const std::string& key, std::size_t written, std::size_t read) const {
+  if (written != read) fail_read_back(*this, fmt::format("key '{}' holds {} items, {} were written", key, read, written));
+}
+
+void WrittenFile::has_keys(std::initializer_list<const char*> keys) const {
+  const OpenCvDocument doc(temp, text);
+  for (const char* key : keys)
+    if (doc.find_key({key}).empty()) fail_read_back(*this, fmt::format("key '{}' is missing", key));
+}
+
+void verify_written(const std::filesystem::path& temp, const std::filesystem::path& path,
+                    const std::function<void(const WrittenFile&)>& check) {
+  WrittenFile f{temp, path, {}};
+  try {
+    f.text = read_calibration_text(temp);
+    check(f);
+  } catch (const FileKeyError& e) {
+    fail_read_back(f, e.what());
+  } catch (const cv::Exception& e) {
+    fail_read_back(f, fmt::format("OpenCV cannot read it: {}", e.what()));
+  }
 }
 
 }  // namespace softpick::calib_detail

@@ -4,6 +4,7 @@
 // is checked by hand here because cv::FileNode's conversions turn a wrong type
 // into 0 or an empty matrix without a word.
 #include <filesystem>
+#include <functional>
 #include <initializer_list>
 #include <opencv2/core.hpp>
 #include <string>
@@ -58,5 +59,29 @@ class OpenCvDocument {
 
 /// "610", "'abc'", "a sequence of 3 items", "a map with keys rows, cols", "nothing".
 std::string describe(const cv::FileNode& n);
+
+/// A calibration file just written to a temporary, read back before it may replace
+/// the previous calibration (see verify_written).
+struct WrittenFile {
+  std::filesystem::path temp;  ///< what was written
+  std::filesystem::path path;  ///< what it is meant to replace
+  std::string text;            ///< temp's content
+  /// Throw Error naming `path` and `key` when the value read back is not the one written.
+  void same(const std::string& key, double written, double read) const;
+  void same(const std::string& key, const std::string& written, const std::string& read) const;
+  void same_count(const std::string& key, std::size_t written, std::size_t read) const;
+  /// Throw Error naming `path` and the first of `keys` missing: the readers take
+  /// some keys as optional, so a file cut after them would otherwise read back as
+  /// a calibration without them.
+  void has_keys(std::initializer_list<const char*> keys) const;
+};
+
+/// cv::FileStorage::release() reports nothing: a full disk leaves a truncated
+/// file without a word. So a calibration is read back from its temporary and
+/// `check` parses and compares it; a file that does not parse, misses a key or
+/// holds another value throws Error naming `path` (and what did not read back),
+/// and replace_file_atomically then keeps the previous calibration.
+void verify_written(const std::filesystem::path& temp, const std::filesystem::path& path,
+                    const std::function<void(const WrittenFile&)>& check);
 
 }  // namespace softpick::calib_detail

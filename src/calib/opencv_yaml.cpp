@@ -101,6 +101,27 @@ void save_intrinsics_opencv(const fs::path& path, const CameraIntrinsics& k, con
     out << "per_view_errors" << report.per_view_errors_px;
     out << "dropped_views" << report.dropped_views;
     out.release();
+  }, [&](const fs::path& temp) {
+    verify_written(temp, path, [&](const WrittenFile& f) {
+      f.has_keys({"camera_name", "image_width", "image_height", "camera_matrix", "distortion_coefficients",
+                  "rms_px", "per_view_errors", "dropped_views"});
+      IntrinsicsReport r;
+      const CameraIntrinsics read = load_intrinsics_opencv(temp, f.text, &r);
+      f.same("camera_name", k.camera_name, read.camera_name);
+      f.same("image_width", k.image_width_px, read.image_width_px);
+      f.same("image_height", k.image_height_px, read.image_height_px);
+      const Eigen::Matrix3d K_read = camera_matrix_of(read);
+      for (int row = 0; row < 3; ++row)
+        for (int col = 0; col < 3; ++col) f.same("camera_matrix", Ke(row, col), K_read(row, col));
+      for (std::size_t i = 0; i < 5; ++i) f.same("distortion_coefficients", k.distortion[i], read.distortion[i]);
+      f.same("rms_px", report.rms_px, r.rms_px);
+      f.same_count("per_view_errors", report.per_view_errors_px.size(), r.per_view_errors_px.size());
+      for (std::size_t i = 0; i < r.per_view_errors_px.size(); ++i)
+        f.same("per_view_errors", report.per_view_errors_px[i], r.per_view_errors_px[i]);
+      f.same_count("dropped_views", report.dropped_views.size(), r.dropped_views.size());
+      for (std::size_t i = 0; i < r.dropped_views.size(); ++i)
+        f.same("dropped_views", report.dropped_views[i], r.dropped_views[i]);
+    });
   });
 }
 

@@ -1,6 +1,9 @@
 #include "softpick/cell/pick_log.hpp"
 
+#include <fcntl.h>
 #include <fmt/format.h>
+#include <spdlog/spdlog.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -8,6 +11,7 @@
 #include <cstring>
 #include <ctime>
 
+#include "softpick/core/atomic_file.hpp"
 #include "softpick/core/errors.hpp"
 #include "softpick/core/json_writer.hpp"
 #include "softpick/core/pose.hpp"
@@ -69,24 +73,79 @@ PickLog::PickLog(const std::filesystem::path& path) : path_(path) {
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
   if (ec)
     throw InputError(fmt::format("cannot create the folder of pick log '{}': {}", path.string(), ec.message()));
-  file_ = std::fopen(path.c_str(), "a");
-  if (file_ == nullptr)
+  // A raw O_APPEND descriptor, not stdio: a FILE* keeps the unwritten tail of a
+  // failed fwrite in its buffer and writes it before the next record, merging
+  // half a line into the next one once the disk has room again.
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  if (fd_ < 0)
     throw InputError(fmt::format("cannot open pick log '{}' for appending: {}", path.string(), std::strerror(errno)));
 }
 
 PickLog::~PickLog() {
-  if (file_) std::fclose(file_);
+  if (fd_ >= 0) ::close(fd_);
 }
 
-void PickLog::append(const PickRecord& record) {
-  PickRecord stamped = record;
-  if (stamped.wall_time.empty()) stamped.wall_time = utc_now_iso8601();
-  const std::string line = to_json_line(stamped) + '\n';
-  if (std::fwrite(line.data(), 1, line.size(), file_) != line.size() || std::fflush(file_) != 0)
-    throw Error(fmt::format("cannot write to pick log '{}': {}", path_.string(), std::strerror(errno)));
-  // EINVAL: the file cannot be synced (a pipe or terminal); there is nothing to lose on a crash.
-  if (::fsync(::fileno(file_)) != 0 && errno != EINVAL)
-    throw Error(fmt::format("cannot sync pick log '{}' to disk: {}", path_.string(), std::strerror(errno)));
+bool PickLog::append(const PickRecord& record) {
+  std::string line;
+  try {
+    PickRecord stamped = record;
+    if (stamped.wall_time.empty()) stamped.wall_time = utc_now_iso8601();
+    line = to_json_line(stamped) + '\n';
+  } catch (const std::exception& e) {
+    failed_.fetch_add(1);
+    try {
+      spdlog::warn("pick log '{}': record of fruit {} not written: {}", path_.string(), record.fruit_id, e.what());
+    } catch (...) {
+    }
+    return false;
+  }
+
+  std::lock_guard lock(mutex_);
+  if (start_with_newline_) line.insert(line.begin(), '\n');
+  // Where this record starts; with one writer per file (the cell) nothing else
+  // appends in between, so cutting back to it removes exactly this record.
+  struct stat st {};
+  const bool know_start = ::fstat(fd_, &st) == 0;
+  const off_t start = know_start ? st.st_size : 0;
+
+  int err = 0;
+  const char* what = "write";
+  std::size_t done = 0;
+  while (done < line.size()) {
+    const ssize_t n = detail::file_write(fd_, line.data() + done, line.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      err = n == 0 ? ENOSPC : errno;  // no progress on a non-empty buffer: the disk is full
+      break;
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  // EINVAL: the file cannot be synced (a pipe, a terminal, /dev/null): nothing to lose on a crash.
+  if (err == 0 && detail::file_fsync(fd_) != 0 && errno != EINVAL) {
+    // A failed fsync (ENOSPC on delayed allocation, EIO) leaves it unknown what
+    // reached the disk: the record is taken back like one that failed to write.
+    err = errno;
+    what = "sync";
+  }
+  if (err == 0) {
+    start_with_newline_ = false;
+    return true;
+  }
+
+  failed_.fetch_add(1);
+  // Nothing written: nothing to take back. Otherwise cut the file back to where the record started.
+  const bool sync_failed = std::string_view(what) == "sync";
+  bool cut_back = true;
+  if (done > 0 || sync_failed) cut_back = know_start && ::ftruncate(fd_, start) == 0;
+  // A partial line that could not be removed is ended by the next record's newline.
+  if (!cut_back) start_with_newline_ = true;
+  try {
+    spdlog::warn("pick log '{}': record of fruit {} not written ({} failed: {}); {} record(s) lost so far{}",
+                 path_.string(), record.fruit_id, what, std::strerror(err), failed_.load(),
+                 cut_back ? "" : "; the file may end in a partial line");
+  } catch (...) {
+  }
+  return false;
 }
 
 std::string PickLog::to_json_line(const PickRecord& r) {

@@ -42,6 +42,16 @@ constexpr int kSafetyProtectiveStop = 3;  // UR safety mode PROTECTIVE_STOP
 /// Between two recovery attempts through the Dashboard server [s].
 constexpr double kDashboardRetryS = 0.5;
 
+/// How long the loop may go without reporting progress before the arm withholds
+/// its heartbeat and the robot's watchdog stops the arm (Arm::require_progress):
+/// longer than any step that blocks without reporting — a camera grab
+/// (picking.frame_timeout_s), a program upload on re-activation (bounded by
+/// arm.connect_timeout_s) — with room for a loaded machine. Motion waits
+/// (Arm::wait_until_done) report progress themselves.
+double progress_window_s(const CellConfig& c) {
+  return std::max({3.0, 2.0 * c.picking.frame_timeout_s, 2.0 * c.arm.connect_timeout_s});
+}
+
 bool is_emergency_stop_mode(int safety_mode) { return safety_mode == 6 || safety_mode == 7; }
 
 /// What stops the robot, for a person: "protective stop", "emergency stop (ROBOT_EMERGENCY_STOP)", …
@@ -267,7 +277,10 @@ struct PickingCell::Impl {
     if (options.on_pick) options.on_pick(summary);
   }
 
-  void refresh_summary() { stats.refresh(summary, Clock::now()); }
+  void refresh_summary() {
+    stats.refresh(summary, Clock::now());
+    if (pick_log) summary.pick_records_lost = static_cast<int>(pick_log->failed_records());
+  }
 
   // ---- RECOVER ---------------------------------------------------------------------
 
@@ -404,6 +417,7 @@ struct PickingCell::Impl {
     dash.discard_next = dashboard_attempt.valid();
     for (;;) {
       if (stopping()) return "stop requested";
+      arm.report_progress();  // this wait is bounded by recover_timeout_s
       const auto s = arm.state();
       const bool link_up = arm.lifecycle() != Lifecycle::disconnected && s;
       const bool safety_stop = s && s->protective_stop;  // any stop of the safety system
@@ -578,9 +592,13 @@ struct PickingCell::Impl {
       throw;
     }
     stats.start(Clock::now());
+    // From here a loop that stops making progress (a stuck frame, a deadlock)
+    // lets the robot's watchdog stop the arm: the heartbeat needs its progress.
+    const ProgressLease progress(arm, progress_window_s(config));
     go(CellState::detect, fmt::format("at the look pose {}", format_ur_pose(config.look_pose)));
     std::string why;
     while (sm().state() != CellState::stopping) {
+      arm.report_progress();
       if (stopping()) {
         go(CellState::stopping, "operator stop");
         summary.stop_reason = "operator stop";

@@ -230,7 +230,11 @@ int run_loop(const RunOptions& o) {
                              score->loc_err_mm_mean, score->loc_err_mm_p95, score->loc_err_mm_max,
                              score->loc_err_count);
   }
-  std::cout << fmt::format("  pick log {}\n", pick_log.string());
+  std::cout << fmt::format("  pick log {}{}\n", pick_log.string(),
+                           summary.pick_records_lost > 0
+                               ? fmt::format(" — {} records could not be written (see the warnings)",
+                                             summary.pick_records_lost)
+                               : std::string());
   if (!o.report.empty()) {
     write_file_atomically(o.report, report_json(summary, score, config) + "\n");
     std::cout << fmt::format("  report {}\n", o.report);

@@ -9,12 +9,15 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <condition_variable>
+#include <cmath>
 #include <cstring>
 #include <fmt/format.h>
 #include <mutex>
+#include <optional>
 #include <spdlog/spdlog.h>
 #include <thread>
 
@@ -59,12 +62,25 @@ bool writes_only_general_purpose(const std::uint8_t* req, int length, int header
 }  // namespace
 
 struct UrModbusServer::Impl {
+  // One connected client: its socket and the bytes of the request being received.
+  struct Client {
+    int fd = -1;
+    std::string peer;
+    std::vector<std::uint8_t> pending;  // bytes received, not yet a whole request
+    Clock::time_point request_started;  // when the first of `pending` arrived
+  };
+
   ModbusServerOptions options;
   int listen_fd = -1;
   int wake_read = -1;
   int wake_write = -1;
+  // libmodbus writes its replies to a socket; it gets this local pair's end so a
+  // reply is built under the register mutex without ever touching a client's
+  // socket, and sent to the client after the mutex is released.
+  int reply_in = -1;   // libmodbus writes here
+  int reply_out = -1;  // the loop reads the reply here
   int port = 0;
-  modbus_t* ctx = nullptr;               // framing only; its socket is set per client
+  modbus_t* ctx = nullptr;               // framing only; its socket is reply_in
   modbus_mapping_t* mapping = nullptr;   // guarded by mu
   mutable std::mutex mu;
 
@@ -82,11 +98,11 @@ struct UrModbusServer::Impl {
   std::thread thread;
 
   ~Impl() {
-    for (int fd : {listen_fd, wake_read, wake_write}) {
+    for (int fd : {listen_fd, wake_read, wake_write, reply_in, reply_out}) {
       if (fd >= 0) ::close(fd);
     }
     if (ctx) {
-      modbus_set_socket(ctx, -1);  // the client sockets are ours, already closed
+      modbus_set_socket(ctx, -1);  // reply_in is closed above
       modbus_free(ctx);
     }
     if (mapping) modbus_mapping_free(mapping);
@@ -100,32 +116,87 @@ struct UrModbusServer::Impl {
 
   bool stalled() const noexcept { return Clock::now().time_since_epoch().count() < stall_until.load(); }
 
-  // Serves one request from fd. False when the connection must be closed.
-  bool serve(int fd, std::uint8_t* query) {
-    modbus_set_socket(ctx, fd);
-    const int length = modbus_receive(ctx, query);
-    if (length < 0) return false;  // peer closed, or a malformed frame
-    if (length == 0) return true;  // ignored by libmodbus
-    if (stalled()) return true;    // read and never answered
+  Clock::duration request_timeout() const {
+    return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options.request_timeout_s));
+  }
+
+  static std::string peer_of(int fd) {
+    sockaddr_in addr{};
+    socklen_t len = sizeof addr;
+    char name[INET_ADDRSTRLEN] = "?";
+    if (::getpeername(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0)
+      ::inet_ntop(AF_INET, &addr.sin_addr, name, sizeof name);
+    return fmt::format("{}:{}", name, ntohs(addr.sin_port));
+  }
+
+  // The reply to one whole request (MBAP header included), built by libmodbus
+  // under the register mutex; empty when libmodbus answers nothing.
+  std::vector<std::uint8_t> reply_to(const std::uint8_t* request, int length) {
+    // libmodbus reads a request by its function code's layout, which may claim
+    // more bytes than the frame holds: give it a zero-padded full-size buffer.
+    std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> query{};
+    std::copy(request, request + length, query.begin());
     int rc = 0;
     {
       std::lock_guard lock(mu);
-      if (writes_only_general_purpose(query, length, modbus_get_header_length(ctx))) {
-        rc = modbus_reply(ctx, query, length, mapping);
+      if (writes_only_general_purpose(query.data(), length, modbus_get_header_length(ctx))) {
+        rc = modbus_reply(ctx, query.data(), length, mapping);
       } else {
-        rc = modbus_reply_exception(ctx, query, MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
+        rc = modbus_reply_exception(ctx, query.data(), MODBUS_EXCEPTION_ILLEGAL_DATA_ADDRESS);
       }
     }
-    if (rc < 0) return false;
-    answered.fetch_add(1);
+    std::vector<std::uint8_t> reply(MODBUS_TCP_MAX_ADU_LENGTH);
+    const ssize_t n = rc <= 0 ? 0 : ::recv(reply_out, reply.data(), reply.size(), MSG_DONTWAIT);
+    reply.resize(n > 0 ? static_cast<std::size_t>(n) : 0);
+    return reply;
+  }
+
+  // Reads what the client sent and answers every whole request in it. False when
+  // the connection must be closed.
+  bool serve(Client& c) {
+    std::array<std::uint8_t, 1024> buf{};
+    const ssize_t n = ::recv(c.fd, buf.data(), buf.size(), MSG_DONTWAIT);
+    if (n == 0) return false;  // peer closed
+    if (n < 0) return errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR;
+    if (c.pending.empty()) c.request_started = Clock::now();
+    c.pending.insert(c.pending.end(), buf.begin(), buf.begin() + n);
+    // Modbus TCP framing: MBAP header (transaction id, protocol id 0, length of
+    // what follows: unit id + PDU), so a request's size is known after 6 bytes.
+    constexpr std::size_t kMbap = 6;
+    while (c.pending.size() >= kMbap) {
+      const unsigned protocol = (c.pending[2] << 8) | c.pending[3];
+      const std::size_t follows = (static_cast<std::size_t>(c.pending[4]) << 8) | c.pending[5];
+      if (protocol != 0 || follows < 2 || kMbap + follows > MODBUS_TCP_MAX_ADU_LENGTH) {
+        spdlog::warn("simulated UR Modbus server on port {}: dropping {}: malformed request header", port, c.peer);
+        return false;
+      }
+      const std::size_t frame = kMbap + follows;
+      if (c.pending.size() < frame) break;
+      if (!stalled()) {  // a stalled server reads requests and never answers them
+        const auto reply = reply_to(c.pending.data(), static_cast<int>(frame));
+        if (!reply.empty()) {
+          // Never block on a client: an answer is at most 260 bytes, so a socket
+          // that cannot take it whole has dozens of answers unread.
+          const ssize_t sent = ::send(c.fd, reply.data(), reply.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+          if (sent != static_cast<ssize_t>(reply.size())) {
+            spdlog::warn("simulated UR Modbus server on port {}: dropping {}: it does not read its answers ({})", port,
+                         c.peer, sent < 0 ? errno_text(errno) : "send buffer full");
+            return false;
+          }
+          answered.fetch_add(1);
+        }
+      }
+      c.pending.erase(c.pending.begin(), c.pending.begin() + static_cast<std::ptrdiff_t>(frame));
+      // Bytes of a pipelined next request: its clock starts now.
+      if (!c.pending.empty()) c.request_started = Clock::now();
+    }
     return true;
   }
 
   void run() {
-    std::vector<int> clients;
-    std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> query{};
+    std::vector<Client> clients;
     auto close_all = [&] {
-      for (int fd : clients) ::close(fd);
+      for (const Client& c : clients) ::close(c.fd);
       clients.clear();
       clients_open.store(0);
     };
@@ -135,11 +206,24 @@ struct UrModbusServer::Impl {
       FD_SET(listen_fd, &readable);
       FD_SET(wake_read, &readable);
       int max_fd = std::max(listen_fd, wake_read);
-      for (int fd : clients) {
-        FD_SET(fd, &readable);
-        max_fd = std::max(max_fd, fd);
+      // Wake up for the earliest deadline of a request still incomplete.
+      std::optional<Clock::time_point> deadline;
+      for (const Client& c : clients) {
+        FD_SET(c.fd, &readable);
+        max_fd = std::max(max_fd, c.fd);
+        if (!c.pending.empty()) {
+          const auto due = c.request_started + request_timeout();
+          if (!deadline || due < *deadline) deadline = due;
+        }
       }
-      if (::select(max_fd + 1, &readable, nullptr, nullptr, nullptr) < 0) {
+      timeval tv{};
+      if (deadline) {
+        const auto left = std::max(Clock::duration::zero(), *deadline - Clock::now());
+        const auto us = std::chrono::duration_cast<std::chrono::microseconds>(left).count() + 1;
+        tv.tv_sec = static_cast<time_t>(us / 1000000);
+        tv.tv_usec = static_cast<suseconds_t>(us % 1000000);
+      }
+      if (::select(max_fd + 1, &readable, nullptr, nullptr, deadline ? &tv : nullptr) < 0) {
         if (errno == EINTR) continue;
         spdlog::error("simulated UR Modbus server on port {}: select failed: {}; server stops", port,
                       errno_text(errno));
@@ -163,7 +247,7 @@ struct UrModbusServer::Impl {
       }
       // The listener is non-blocking: take every pending connection now.
       for (bool more = FD_ISSET(listen_fd, &readable); more;) {
-        const int fd = ::accept4(listen_fd, nullptr, nullptr, SOCK_CLOEXEC);
+        const int fd = ::accept4(listen_fd, nullptr, nullptr, SOCK_CLOEXEC | SOCK_NONBLOCK);
         more = fd >= 0;
         if (more) {
           if (static_cast<int>(clients.size()) >= options.max_clients || fd >= FD_SETSIZE) {
@@ -173,18 +257,27 @@ struct UrModbusServer::Impl {
           } else {
             const int one = 1;
             ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
-            clients.push_back(fd);
+            clients.push_back(Client{fd, peer_of(fd), {}, {}});
             clients_open.store(static_cast<int>(clients.size()));
           }
         }
       }
-      std::vector<int> still_open;
+      std::vector<Client> still_open;
       still_open.reserve(clients.size());
-      for (int fd : clients) {
-        if (!FD_ISSET(fd, &readable) || serve(fd, query.data())) {
-          still_open.push_back(fd);
+      const auto now = Clock::now();
+      for (Client& c : clients) {
+        bool keep = !FD_ISSET(c.fd, &readable) || serve(c);
+        if (keep && !c.pending.empty() && now - c.request_started >= request_timeout()) {
+          // Without this, a client sending one byte at a time would keep a
+          // connection slot (and, with a blocking read, the whole loop) forever.
+          spdlog::warn("simulated UR Modbus server on port {}: dropping {}: request still incomplete after {} s", port,
+                       c.peer, options.request_timeout_s);
+          keep = false;
+        }
+        if (keep) {
+          still_open.push_back(std::move(c));
         } else {
-          ::close(fd);
+          ::close(c.fd);
         }
       }
       clients.swap(still_open);
@@ -206,6 +299,10 @@ UrModbusServer::UrModbusServer(ModbusServerOptions options) : impl_(std::make_un
   if (s.options.port < 0 || s.options.port > 65535 || s.options.max_clients < 1) {
     throw InputError(fmt::format("simulated UR Modbus server {}: port must be 0..65535 and max_clients >= 1 (got {})",
                                  where, s.options.max_clients));
+  }
+  if (!(s.options.request_timeout_s > 0) || !std::isfinite(s.options.request_timeout_s)) {
+    throw InputError(fmt::format("simulated UR Modbus server {}: request_timeout_s must be > 0 (got {})", where,
+                                 s.options.request_timeout_s));
   }
 
   // Our own listening socket rather than modbus_tcp_listen(), so port 0 (an
@@ -239,14 +336,23 @@ UrModbusServer::UrModbusServer(ModbusServerOptions options) : impl_(std::make_un
   }
   s.wake_read = pipe_fds[0];
   s.wake_write = pipe_fds[1];
+  int pair[2];
+  if (::socketpair(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC | SOCK_NONBLOCK, 0, pair) != 0) {
+    throw LinkError(fmt::format("simulated UR Modbus server {}: socketpair: {}", where, errno_text(errno)));
+  }
+  s.reply_in = pair[0];
+  s.reply_out = pair[1];
 
   s.ctx = modbus_new_tcp(s.options.bind_address.c_str(), s.port);
   s.mapping = modbus_mapping_new_start_address(0, 0, 0, 0, 0, kRegisterCount, 0, 0);
   if (!s.ctx || !s.mapping) {
     throw LinkError(fmt::format("simulated UR Modbus server {}: libmodbus setup: {}", where, modbus_strerror(errno)));
   }
-  // A client that stops mid-frame holds the loop at most this long.
-  modbus_set_byte_timeout(s.ctx, 0, 200000);
+  // libmodbus writes its replies to a local socket pair, never to a client (see reply_to).
+  modbus_set_socket(s.ctx, s.reply_in);
+  // libmodbus sleeps this long before answering some malformed requests (to let
+  // a serial line settle): nothing to settle here, and the loop must not sleep.
+  modbus_set_response_timeout(s.ctx, 0, 1000);
 
   set_robot_state(modbus::UrRobotState{});
   s.thread = std::thread([&s] { s.run(); });

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -80,6 +82,9 @@ struct RtdeServer::Impl {
 
   std::atomic<std::uint64_t> sent{0};
   std::atomic<std::uint64_t> received{0};
+  std::atomic<std::uint64_t> refused{0};
+  std::atomic<std::uint64_t> idle_dropped{0};
+  std::atomic<std::uint64_t> backoffs{0};
 
   Impl(RtdeDataSource& s, RtdeServerConfig c)
       : source(s), config(std::move(c)), log(config.logger ? config.logger : spdlog::default_logger()) {}
@@ -113,6 +118,7 @@ struct RtdeServer::Impl {
     std::atomic<bool> reader_exited{false};
     std::atomic<bool> streamer_exited{false};
     std::atomic<int> protocol_version{1};  // a client that never negotiates speaks v1
+    std::atomic<bool> streaming{false};  // mirrors `started`, for the idle check without state_mutex
     std::mutex send_mutex;
 
     std::mutex state_mutex;  // below
@@ -174,13 +180,26 @@ struct RtdeServer::Impl {
       try {
         FrameSplitter splitter;
         std::vector<std::uint8_t> buffer(65536);
+        const auto idle_limit = to_duration(server.config.idle_timeout_s);
+        auto last_received = Clock::now();
         while (!done.load() && !server.stopping.load()) {
           const auto n = socket.recv_some(buffer, 0.1);
-          if (!n) continue;
+          if (!n) {
+            // A client that connects and then says nothing holds a session slot
+            // and two threads for nothing; one that streams may well be silent.
+            if (server.config.idle_timeout_s > 0 && !streaming.load() && Clock::now() - last_received > idle_limit) {
+              server.idle_dropped.fetch_add(1);
+              end(fmt::format("idle: nothing received for {} s and not streaming", server.config.idle_timeout_s),
+                  true);
+              break;
+            }
+            continue;
+          }
           if (*n == 0) {
             end("client closed the connection");
             break;
           }
+          last_received = Clock::now();
           splitter.feed(std::span(buffer.data(), *n));
           while (auto frame = splitter.next()) handle(*frame);
         }
@@ -227,6 +246,7 @@ struct RtdeServer::Impl {
             {
               std::lock_guard lock(state_mutex);
               started = true;
+              streaming = true;
               ++generation;
             }
             state_cv.notify_all();
@@ -237,6 +257,7 @@ struct RtdeServer::Impl {
           {
             std::lock_guard lock(state_mutex);
             started = false;
+            streaming = false;
             ++generation;
           }
           state_cv.notify_all();
@@ -450,13 +471,39 @@ struct RtdeServer::Impl {
   // ---- accept / reap --------------------------------------------------------------
 
   void accept_loop() noexcept {
+    bool out_of_descriptors = false;  // warn once per episode, not 20 times a second
     while (!stopping.load()) {
       try {
+        // TcpListener::accept returns nullopt both for "nothing to accept" and
+        // for a failed accept4, leaving errno as accept4 set it; cleared first,
+        // errno tells the two apart.
+        errno = 0;
         auto socket = listener.accept(0.1);
+        const int accept_errno = errno;
         reap();
-        if (!socket) continue;
+        if (!socket) {
+          if (accept_errno == EMFILE || accept_errno == ENFILE) {
+            // The connection stays queued, so the listener polls readable at
+            // once again: without a pause this loop would spin a core.
+            if (!out_of_descriptors)
+              log->warn("RTDE server: cannot accept a client: {}; retrying every {} s", std::strerror(accept_errno),
+                        config.accept_backoff_s);
+            out_of_descriptors = true;
+            backoffs.fetch_add(1);
+            std::this_thread::sleep_for(to_duration(config.accept_backoff_s));
+          }
+          continue;
+        }
+        out_of_descriptors = false;
         std::lock_guard lock(sessions_mutex);
         if (stopping.load()) break;
+        const auto active = static_cast<std::size_t>(
+            std::count_if(sessions.begin(), sessions.end(), [](const auto& s) { return !s->done.load(); }));
+        if (active >= config.max_sessions) {
+          refused.fetch_add(1);
+          log->warn("RTDE server: refusing {}: {} sessions already (max_sessions)", socket->peer(), active);
+          continue;  // the socket closes here, before any byte: the client sees the connection end
+        }
         sessions.push_back(std::make_unique<Session>(*this, next_session_id++, std::move(*socket)));
         sessions.back()->launch();
       } catch (const std::exception& e) {
@@ -521,6 +568,9 @@ std::size_t RtdeServer::client_count() const {
 
 std::uint64_t RtdeServer::packages_sent() const { return impl_->sent.load(); }
 std::uint64_t RtdeServer::packages_received() const { return impl_->received.load(); }
+std::uint64_t RtdeServer::sessions_refused() const { return impl_->refused.load(); }
+std::uint64_t RtdeServer::sessions_idle_dropped() const { return impl_->idle_dropped.load(); }
+std::uint64_t RtdeServer::accept_backoffs() const { return impl_->backoffs.load(); }
 
 void RtdeServer::drop_all_connections() {
   std::lock_guard lock(impl_->sessions_mutex);

@@ -582,6 +582,14 @@ struct SimController::Impl final : RtdeDataSource {
     program_error = regs::ProgramError::none;
   }
 
+  // The script port keeps an upload in memory until it is complete. softpick's
+  // program is some tens of KiB; 1 MiB is far above any real URScript program
+  // and bounds what one sender can make the simulator hold.
+  static constexpr std::size_t kMaxScriptBytes = std::size_t{1} << 20;
+  // A sender that trickles bytes would otherwise hold the (single) script port
+  // forever, each byte resetting the 0.5 s idle wait.
+  static constexpr std::chrono::seconds kScriptUploadDeadline{10};
+
   void script_loop() {
     while (!quit) {
       std::optional<net::TcpSocket> conn;
@@ -594,14 +602,29 @@ struct SimController::Impl final : RtdeDataSource {
       if (!conn) continue;
       std::string text;
       std::array<std::uint8_t, 4096> buf{};
+      const auto upload_deadline = std::chrono::steady_clock::now() + kScriptUploadDeadline;
+      std::string refusal;
       try {
         for (;;) {
           const auto n = conn->recv_some(buf, 0.5);
           if (!n || *n == 0) break;  // idle or closed: the script is complete
+          if (text.size() + *n > kMaxScriptBytes) {
+            refusal = fmt::format("more than {} bytes (the limit of an upload)", kMaxScriptBytes);
+            break;
+          }
           text.append(reinterpret_cast<const char*>(buf.data()), *n);
+          if (std::chrono::steady_clock::now() > upload_deadline) {
+            refusal = fmt::format("still sending after {} s", std::chrono::duration<double>(kScriptUploadDeadline).count());
+            break;
+          }
         }
       } catch (const Error& e) {
         spdlog::warn("sim: script upload from {} failed: {}", conn->peer(), e.what());
+        continue;
+      }
+      if (!refusal.empty()) {
+        // Closing (conn goes out of scope) tells the sender; the running program is left as it is.
+        spdlog::warn("sim: script upload from {} refused: {}; connection closed", conn->peer(), refusal);
         continue;
       }
       try {

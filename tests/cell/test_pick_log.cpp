@@ -284,16 +284,15 @@ TEST(PickLog, UnopenablePathThrowsNamingIt) {
   }
 }
 
-TEST(PickLog, FailedWriteThrowsNamingThePath) {
-  // /dev/full opens but refuses every write (ENOSPC).
+TEST(PickLog, FailedWriteIsCountedNotThrown) {
+  // /dev/full opens but refuses every write (ENOSPC). Losing a log line must not
+  // stop the cell: append() reports it by its result and failed_records().
   ASSERT_TRUE(std::filesystem::exists("/dev/full")) << "Linux provides /dev/full; this test needs it";
   PickLog log("/dev/full");
-  try {
-    log.append(sample_record(1, "grasped"));
-    FAIL() << "a write to /dev/full succeeded";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("/dev/full"), std::string::npos) << e.what();
-  }
+  bool written = true;
+  EXPECT_NO_THROW(written = log.append(sample_record(1, "grasped")));
+  EXPECT_FALSE(written);
+  EXPECT_EQ(log.failed_records(), 1u);
 }
 
 }  // namespace

@@ -2,11 +2,16 @@
 // The pick log: one JSON object per line per grasp attempt — time, fruit (track)
 // id, pixel, base-frame estimate, the plan, the outcome, the time spent in
 // each state and the feedback stage's decisions. Each line is written whole, flushed and synced to disk before
-// append() returns, so a crash loses nothing already logged.
+// append() returns, so a crash loses nothing already logged. A record that cannot
+// be written (disk full, I/O error) is left out whole: the file is cut back to the
+// end of the previous line, so it never holds a partial or merged line, and the
+// loss is counted (failed_records()) and logged instead of stopping the cell.
 #include <Eigen/Core>
-#include <cstdio>
+#include <atomic>
+#include <cstdint>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -42,15 +47,24 @@ class PickLog {
   ~PickLog();
   PickLog(const PickLog&) = delete;
   PickLog& operator=(const PickLog&) = delete;
-  /// Writes one line and syncs it. Throws Error naming the path when the write fails.
-  void append(const PickRecord& record);
+  /// Writes one line and syncs it. Never throws for a failed write: the record is
+  /// then not in the file at all, failed_records() counts it and a warning naming
+  /// the file and the system error is logged. Returns whether the record was written.
+  bool append(const PickRecord& record);
+  /// Records that could not be written since the log was opened.
+  std::uint64_t failed_records() const noexcept { return failed_.load(); }
   const std::filesystem::path& path() const noexcept { return path_; }
   /// The JSON line for a record (no newline).
   static std::string to_json_line(const PickRecord& record);
 
  private:
   std::filesystem::path path_;
-  std::FILE* file_ = nullptr;
+  std::mutex mutex_;  // one record at a time: the cut-back assumes no write in between
+  int fd_ = -1;
+  std::atomic<std::uint64_t> failed_{0};
+  // The file could not be cut back after a failed record, so it may end in a
+  // partial line: the next record starts on a new line to stay whole itself.
+  bool start_with_newline_ = false;
 };
 
 }  // namespace softpick

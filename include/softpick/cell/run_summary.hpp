@@ -20,6 +20,7 @@ struct RunSummary {
   double frame_to_command_ms_p50 = 0, frame_to_command_ms_p99 = 0;  ///< frame capture → first motion command
   int recoveries = 0;
   int frames = 0, frames_stale = 0, frames_missing = 0, plans_rejected = 0;
+  int pick_records_lost = 0;       ///< pick-log records that could not be written (disk full), each logged
   std::string stop_reason;         ///< why the loop ended
   bool fault = false;              ///< ended in FAULT
 };

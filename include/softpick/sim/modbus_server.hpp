@@ -9,7 +9,12 @@
 //
 // One thread runs a select() loop over the listening socket, every client and a
 // wake-up pipe; the register image is shared with the owner under a mutex, so a
-// multi-register client write is seen by the owner all or nothing.
+// multi-register client write is seen by the owner all or nothing. The mutex is
+// never held across a socket operation, and no client can hold the loop: sockets
+// are non-blocking, each client's bytes are buffered until a whole request is in,
+// a request must be complete within request_timeout_s of its first byte (a client
+// that trickles is dropped), and a client that does not read its answers (its
+// socket buffer full) is dropped rather than waited for.
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -25,6 +30,9 @@ struct ModbusServerOptions {
   std::string bind_address = "127.0.0.1";  ///< IPv4 address to listen on
   int port = 5020;                         ///< 0 = an ephemeral port (see UrModbusServer::port())
   int max_clients = 8;                     ///< further connections are accepted and closed at once
+  /// From the first byte of a request to its last [s]; a client slower than this
+  /// is dropped. A request is at most 260 bytes, sent in one go by any real client.
+  double request_timeout_s = 1.0;
 };
 
 class UrModbusServer {

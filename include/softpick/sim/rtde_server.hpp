@@ -15,6 +15,7 @@
 // - Fault injection for tests: drop connections, stall, refuse the next recipe,
 //   push text messages.
 #include <chrono>
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -60,6 +61,19 @@ struct RtdeServerConfig {
   double v1_frequency_hz = 125.0;
   /// A client that does not take a package within this time is dropped [s].
   double send_timeout_s = 1.0;
+  /// Clients served at once; a further one is accepted and closed at once, so a
+  /// client that leaks connections cannot take every thread and descriptor.
+  /// UR's controller serves a handful of RTDE clients; 8 leaves room for
+  /// softpick, a monitoring tool and reconnects in flight.
+  std::size_t max_sessions = 8;
+  /// A session that is not streaming (no START, or paused) and has sent nothing
+  /// for this long is dropped [s]; 0 = never. A streaming client may stay silent
+  /// (it only reads), and a dead one is caught by send_timeout_s instead.
+  double idle_timeout_s = 10.0;
+  /// When accept() fails for want of file descriptors (EMFILE, ENFILE), the
+  /// pending connection stays queued and the listener stays readable: the accept
+  /// loop pauses this long before trying again instead of spinning [s].
+  double accept_backoff_s = 0.05;
   /// Where warnings go; nullptr = spdlog's default logger.
   std::shared_ptr<spdlog::logger> logger;
 };
@@ -93,6 +107,12 @@ class RtdeServer {
   std::uint64_t packages_sent() const;
   /// Input data packages received from all clients since construction.
   std::uint64_t packages_received() const;
+  /// Connections closed at once because max_sessions were being served.
+  std::uint64_t sessions_refused() const;
+  /// Sessions dropped by idle_timeout_s.
+  std::uint64_t sessions_idle_dropped() const;
+  /// Times the accept loop backed off because the process ran out of descriptors.
+  std::uint64_t accept_backoffs() const;
 
   // ---- fault injection -----------------------------------------------------------
   /// Closes every client connection (the listener stays open: clients may reconnect).
