@@ -3,6 +3,8 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <opencv2/core.hpp>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -50,6 +52,15 @@ constexpr double kDashboardRetryS = 0.5;
 /// (Arm::wait_until_done) report progress themselves.
 double progress_window_s(const CellConfig& c) {
   return std::max({3.0, 2.0 * c.picking.frame_timeout_s, 2.0 * c.arm.connect_timeout_s});
+}
+
+/// What kind of exception this is, for the log: "cv::Exception", "std::logic_error"…
+std::string exception_kind(const std::exception& e) {
+  if (dynamic_cast<const cv::Exception*>(&e)) return "cv::Exception";
+  if (dynamic_cast<const Error*>(&e)) return "softpick::Error";
+  if (dynamic_cast<const std::logic_error*>(&e)) return "std::logic_error";
+  if (dynamic_cast<const std::runtime_error*>(&e)) return "std::runtime_error";
+  return "std::exception";
 }
 
 bool is_emergency_stop_mode(int safety_mode) { return safety_mode == 6 || safety_mode == 7; }
@@ -120,6 +131,7 @@ struct PickingCell::Impl {
   detail::PickExecutor motion;
   std::optional<FramePipeline> pipeline;
   std::unique_ptr<PickLog> pick_log;
+  bool initialised = false;  // INIT done: from here every exception ends in the safe state inside run()
   std::unique_ptr<SessionWriter> session;
 
   RunSummary summary;
@@ -575,7 +587,41 @@ struct PickingCell::Impl {
     go(CellState::detect, fmt::format("fruit {} placed", plan.track_id));
   }
 
+  /// Whatever escapes the loop (a recovery, a transition, the stop itself) still
+  /// ends in the safe state, with the reason logged and in the summary.
   RunSummary run(const RunLimits& limits) {
+    try {
+      return run_guarded(limits);
+    } catch (...) {
+      // INIT's errors (config, calibration, connection) are the caller's to report;
+      // run_guarded has already stopped the arm for them.
+      if (!initialised) throw;
+      try {
+        throw;
+      } catch (const std::exception& e) {
+        return end_after_escape(fmt::format("unexpected error ({}): {}", exception_kind(e), e.what()));
+      } catch (...) {
+        return end_after_escape("unexpected exception of an unknown type");
+      }
+    }
+  }
+
+  RunSummary end_after_escape(const std::string& reason) noexcept {
+    spdlog::error("cell loop: {}; entering the safe state", reason);
+    enter_safe_state(reason);
+    summary.fault = true;
+    summary.stop_reason = reason;
+    try {
+      if (sm().state() != CellState::stopping && sm().state() != CellState::stopped) go(CellState::fault, reason);
+    } catch (const std::exception& e) {
+      spdlog::error("cell loop: cannot record the fault transition: {}", e.what());
+    }
+    stop();
+    refresh_summary();
+    return summary;
+  }
+
+  RunSummary run_guarded(const RunLimits& limits) {
     stats.start(Clock::now());
     try {
       init();
@@ -591,6 +637,7 @@ struct PickingCell::Impl {
       enter_safe_state("INIT failed");
       throw;
     }
+    initialised = true;
     stats.start(Clock::now());
     // From here a loop that stops making progress (a stuck frame, a deadlock)
     // lets the robot's watchdog stop the arm: the heartbeat needs its progress.
@@ -618,8 +665,9 @@ struct PickingCell::Impl {
         consecutive_missing_frames = 0;
         fault = Fault{Fault::Kind::recoverable, c.reason};
       } catch (const HardwareError& e) {
-        // The valve (the camera's failures come back as values): no safe way on.
-        fault = Fault{Fault::Kind::fatal, fmt::format("valve: {}", e.what())};
+        // The valve, or another actuator (the camera's failures come back as
+        // values): no safe way on. The message names the part.
+        fault = Fault{Fault::Kind::fatal, fmt::format("hardware fault: {}", e.what())};
       } catch (const CommandRejected& e) {
         const auto st = arm.state();
         fault = Fault{Fault::Kind::recoverable, st && st->protective_stop
@@ -629,6 +677,12 @@ struct PickingCell::Impl {
         fault = Fault{Fault::Kind::recoverable, fmt::format("arm link: {}", e.what())};
       } catch (const GeometryError& e) {
         fault = Fault{Fault::Kind::recoverable, fmt::format("geometry: {}", e.what())};
+      } catch (const std::exception& e) {
+        // Anything else (OpenCV, a bad input, a broken invariant) is a defect, not
+        // a fault the cell knows how to recover from: safe state, stop, say what.
+        fault = Fault{Fault::Kind::fatal, fmt::format("unexpected error ({}): {}", exception_kind(e), e.what())};
+      } catch (...) {
+        fault = Fault{Fault::Kind::fatal, "unexpected exception of an unknown type"};
       }
       if (!fault) continue;
       enter_safe_state(fault->reason);

@@ -30,8 +30,10 @@ class FlakyCamera final : public Camera {
   explicit FlakyCamera(Camera& inner) : inner_(inner) {}
   std::atomic<bool> silent{false};
   std::atomic<bool> broken{false};
+  std::atomic<bool> throws_opencv{false};  ///< a defect below the camera: an exception outside softpick's own
   std::optional<Frame> grab(double timeout_s) override {
     if (broken) throw HardwareError("test camera: USB disconnected");
+    if (throws_opencv) throw cv::Exception(cv::Error::StsAssert, "frame buffer size mismatch", "grab", __FILE__, __LINE__);
     if (silent) {
       std::this_thread::sleep_for(std::chrono::duration<double>(std::min(timeout_s, 0.2)));
       return std::nullopt;
@@ -434,11 +436,30 @@ TEST(PickingFaults, ValveErrorStopsTheCell) {
   PickingCell cell(rig.config, rig.hw->arm(), valve, rig.hw->camera(), rig.hw->pose_history());
   const RunSummary s = rig.run(cell, std::nullopt);
   EXPECT_TRUE(s.fault);
-  EXPECT_NE(s.stop_reason.find("valve: failing test valve: solenoid driver reports open load"), std::string::npos)
+  EXPECT_NE(s.stop_reason.find("hardware fault: failing test valve: solenoid driver reports open load"),
+            std::string::npos)
       << s.stop_reason;
   EXPECT_EQ(s.recoveries, 0) << "a valve fault must not be retried";
   EXPECT_EQ(valve.lifecycle(), ValveLifecycle::configured);
   EXPECT_FALSE(valve.is_open());
+  rig.expect_safe();
+}
+
+// An exception from outside softpick's error types (here OpenCV's, from below the
+// camera) used to leave run() without the safe state: now it is a fatal fault
+// like any other, named in the summary, the arm stopped and the valve vented.
+TEST(PickingFaults, AnExceptionOfAnyTypeEndsInTheSafeStateNamingIt) {
+  Rig rig;
+  FlakyCamera camera(rig.hw->camera());
+  camera.throws_opencv = true;
+  PickingCell cell(rig.config, rig.hw->arm(), rig.hw->valve(), camera, rig.hw->pose_history());
+  RunSummary s;
+  EXPECT_NO_THROW(s = rig.run(cell, std::nullopt));
+  EXPECT_TRUE(s.fault);
+  EXPECT_NE(s.stop_reason.find("unexpected error (cv::Exception)"), std::string::npos) << s.stop_reason;
+  EXPECT_NE(s.stop_reason.find("frame buffer size mismatch"), std::string::npos) << s.stop_reason;
+  EXPECT_EQ(s.recoveries, 0) << "a defect is not retried";
+  EXPECT_TRUE(any_contains(reasons_into(cell.state_machine(), CellState::fault), "cv::Exception"));
   rig.expect_safe();
 }
 
