@@ -17,6 +17,9 @@ using Clock = std::chrono::steady_clock;
 
 /// Vent pulse that lowers the pressure when the feedback stage asks for less.
 constexpr double kReducePressureVentS = 0.004;
+// No motion of a pick takes this long: a wait beyond it is logged (then again at
+// each further multiple), saying what it waits for.
+constexpr double kSlowWaitReportS = 3.0;
 // A longer "ease" would release the fruit: the fingers open within ≈ 0.1 s of venting.
 constexpr double kMaxReducePressureVentS = 0.05;
 
@@ -45,9 +48,23 @@ Eigen::Isometry3d PickExecutor::current_flange() const {
 
 std::int32_t PickExecutor::send(const MotionCommand& command) { return arm_.commander().send(command); }
 
+void PickExecutor::SlowWait::check(const Arm& arm, std::int32_t sequence) {
+  const double waited_s = std::chrono::duration<double>(Clock::now() - started).count();
+  if (waited_s < next_report_s) return;
+  next_report_s += kSlowWaitReportS;
+  // A wait that runs long says what it is waiting for and what the robot reports,
+  // so a stalled grasp is never silent.
+  const auto s = arm.state();
+  spdlog::warn("still waiting for {} (command {}) after {:.1f} s; the robot reports {}", what, sequence, waited_s,
+               s ? fmt::format("command {} {}, {}", s->ack_sequence, to_string(s->program_state),
+                               robot_mode_name(s->robot_mode))
+                 : std::string("no state"));
+}
+
 void PickExecutor::wait_done(std::int32_t sequence, const char* what) {
   const double timeout_s = config_.picking.command_timeout_s;
   const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+  SlowWait slow{what};
   for (;;) {
     if (stop_requested_()) throw StopRequested{};
     try {
@@ -57,6 +74,7 @@ void PickExecutor::wait_done(std::int32_t sequence, const char* what) {
       if (Clock::now() > deadline)
         throw TimeoutError(fmt::format("{}: the arm did not finish within {} s", what, timeout_s), timeout_s);
     }
+    slow.check(arm_, sequence);
   }
 }
 
@@ -126,8 +144,10 @@ void PickExecutor::wait_done_carrying(std::int32_t sequence, const char* what) {
   if (!carrying_) return wait_done(sequence, what);
   const double timeout_s = config_.picking.command_timeout_s;
   const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
+  SlowWait slow{what};
   for (;;) {
     if (stop_requested_()) throw StopRequested{};
+    slow.check(arm_, sequence);
     try {
       // Short slices: the monitor's measures come at camera rate.
       arm_.commander().wait_until_done(sequence, 0.02);

@@ -8,6 +8,7 @@
 // Every wait is sliced so an operator stop is seen within ~0.1 s: it throws
 // StopRequested, which the state loop turns into STOPPING.
 #include <Eigen/Geometry>
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <optional>
@@ -58,6 +59,13 @@ class PickExecutor {
  private:
   std::int32_t send(const MotionCommand& command);
   void wait_done(std::int32_t sequence, const char* what);
+  /// Logs a wait that runs past kSlowWaitReportS, and again at each multiple.
+  struct SlowWait {
+    const char* what;
+    std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
+    double next_report_s = 3.0;
+    void check(const Arm& arm, std::int32_t sequence);
+  };
   /// wait_done while a fruit is carried: the feedback stage may still ease the grip.
   void wait_done_carrying(std::int32_t sequence, const char* what);
   /// One vent pulse, as long as the decision asks (bounded).
