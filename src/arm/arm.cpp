@@ -110,7 +110,10 @@ struct Arm::Impl {
     stop_pending_said = false;
   }
 
-  /// Is the newest state older than two heartbeat periods (or is the link closed)?
+  /// Is the newest state older than the link limit (or is the link closed)? The
+  /// limit is two heartbeat periods but at least half the robot's watchdog: the
+  /// robot stops the arm at the watchdog anyway, and a loaded PC's scheduling
+  /// hiccup (≥ 100 ms seen on a 2-core CI machine) must not count as a lost link.
   /// Transport reads only: called without `mutex`.
   bool link_lost(std::string& why) const {
     if (!transport->is_open()) {
@@ -118,12 +121,13 @@ struct Arm::Impl {
       return true;
     }
     const auto s = transport->latest();
-    const double limit_s = 2.0 * options.heartbeat_period_s;
+    const double limit_s = std::max(2.0 * options.heartbeat_period_s, 0.5 * options.watchdog_timeout_s);
     if (!s) return false;
     const double age_s = std::chrono::duration<double>(Clock::now() - s->received).count();
     if (age_s > limit_s) {
-      why = fmt::format("no state from {} for {:.0f} ms (limit: two heartbeat periods, {:.0f} ms)", transport->describe(),
-                        age_s * 1e3, limit_s * 1e3);
+      why = fmt::format("no state from {} for {:.0f} ms (limit {:.0f} ms: two heartbeat periods, at least half the "
+                        "watchdog)",
+                        transport->describe(), age_s * 1e3, limit_s * 1e3);
       return true;
     }
     return false;

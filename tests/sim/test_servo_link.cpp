@@ -90,6 +90,10 @@ TEST_P(ServoLinkTest, FollowsATargetMovingAtBeltSpeed) {
   const double x0 = -0.03;  // the target starts 30 mm behind the arm
   auto belt_at = [&](double t) { return shifted(kStart, x0 + belt_m_s * (t - t0)); };
   const std::int32_t seq = arm->send(servo(belt_at(t0), 1.0));
+  // send() returns once the block is on its way; the controller takes it on its
+  // next 2 ms cycle, later on a loaded machine. Only a servo that has started can
+  // end early (the assertion in the loop): this was the "ended at t = 0 s" flake.
+  ASSERT_TRUE(eventually([&] { return sim.snapshot().servo_target.has_value(); }, 1.0)) << "the servo never started";
   const double settle_s = 0.5, run_s = 1.5;
   int checked = 0;
   std::vector<double> errors_m;
