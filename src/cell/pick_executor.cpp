@@ -48,34 +48,38 @@ Eigen::Isometry3d PickExecutor::current_flange() const {
 
 std::int32_t PickExecutor::send(const MotionCommand& command) { return arm_.commander().send(command); }
 
-void PickExecutor::SlowWait::check(const Arm& arm, std::int32_t sequence) {
-  const double waited_s = std::chrono::duration<double>(Clock::now() - started).count();
-  if (waited_s < next_report_s) return;
-  next_report_s += kSlowWaitReportS;
-  // A wait that runs long says what it is waiting for and what the robot reports,
-  // so a stalled grasp is never silent.
-  const auto s = arm.state();
-  spdlog::warn("still waiting for {} (command {}) after {:.1f} s; the robot reports {}", what, sequence, waited_s,
-               s ? fmt::format("command {} {}, {}", s->ack_sequence, to_string(s->program_state),
-                               robot_mode_name(s->robot_mode))
-                 : std::string("no state"));
-}
-
 void PickExecutor::wait_done(std::int32_t sequence, const char* what) {
   const double timeout_s = config_.picking.command_timeout_s;
   const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
-  SlowWait slow{what};
+  const auto started = Clock::now();
+  double next_report_s = kSlowWaitReportS;
   for (;;) {
     if (stop_requested_()) throw StopRequested{};
     try {
-      arm_.commander().wait_until_done(sequence, 0.1);
+      // Short slices while a fruit is carried: the monitor's measures come at camera rate.
+      arm_.commander().wait_until_done(sequence, carrying_ ? 0.02 : 0.1);
       return;
     } catch (const TimeoutError&) {
       if (Clock::now() > deadline)
         throw TimeoutError(fmt::format("{}: the arm did not finish within {} s", what, timeout_s), timeout_s);
     }
-    slow.check(arm_, sequence);
+    const double waited_s = std::chrono::duration<double>(Clock::now() - started).count();
+    if (waited_s >= next_report_s) {
+      next_report_s += kSlowWaitReportS;
+      report_slow_wait(what, sequence, waited_s);
+    }
+    if (carrying_) ease_while_carrying();
   }
+}
+
+void PickExecutor::report_slow_wait(const char* what, std::int32_t sequence, double waited_s) const {
+  // A wait that runs long says what it is waiting for and what the robot reports,
+  // so a stalled grasp is never silent.
+  const auto s = arm_.state();
+  spdlog::warn("still waiting for {} (command {}) after {:.1f} s; the robot reports {}", what, sequence, waited_s,
+               s ? fmt::format("command {} {}, {}", s->ack_sequence, to_string(s->program_state),
+                               robot_mode_name(s->robot_mode))
+                 : std::string("no state"));
 }
 
 void PickExecutor::move(const MotionCommand& command, const char* what) { wait_done(send(command), what); }
@@ -140,41 +144,25 @@ void PickExecutor::ease(const GraspFeedbackDecision& d, int track_id) {
   valve_.inflate();
 }
 
-void PickExecutor::wait_done_carrying(std::int32_t sequence, const char* what) {
-  if (!carrying_) return wait_done(sequence, what);
-  const double timeout_s = config_.picking.command_timeout_s;
-  const auto deadline = Clock::now() + std::chrono::duration<double>(timeout_s);
-  SlowWait slow{what};
-  for (;;) {
-    if (stop_requested_()) throw StopRequested{};
-    slow.check(arm_, sequence);
-    try {
-      // Short slices: the monitor's measures come at camera rate.
-      arm_.commander().wait_until_done(sequence, 0.02);
-      return;
-    } catch (const TimeoutError&) {
-      if (Clock::now() > deadline)
-        throw TimeoutError(fmt::format("{}: the arm did not finish within {} s", what, timeout_s), timeout_s);
-    }
-    const double t = robot_now();
-    GraspFeedbackDecision d;
-    try {
-      d = feedback_.update(feedback_context(*carrying_, t, carrying_valve_on_s_));
-    } catch (const std::exception& e) {
-      spdlog::warn("fruit {}: the feedback stage {} failed while carrying: {}", carrying_->track_id, feedback_.name(),
-                   e.what());
-      continue;
-    }
-    if (d.action == GraspFeedbackAction::keep) continue;
-    feedback_events_.push_back({t, to_string(d.action), d.reason});
-    if (d.action == GraspFeedbackAction::abort) {
-      // Venting now would drop the fruit wherever the arm is: ease instead.
-      spdlog::warn("fruit {}: {} asks to abort while carrying ({}): easing instead of dropping it", carrying_->track_id,
-                   feedback_.name(), d.reason);
-      d.vent_s = kMaxReducePressureVentS;
-    }
-    ease(d, carrying_->track_id);
+void PickExecutor::ease_while_carrying() {
+  const double t = robot_now();
+  GraspFeedbackDecision d;
+  try {
+    d = feedback_.update(feedback_context(*carrying_, t, carrying_valve_on_s_));
+  } catch (const std::exception& e) {
+    spdlog::warn("fruit {}: the feedback stage {} failed while carrying: {}", carrying_->track_id, feedback_.name(),
+                 e.what());
+    return;
   }
+  if (d.action == GraspFeedbackAction::keep) return;
+  feedback_events_.push_back({t, to_string(d.action), d.reason});
+  if (d.action == GraspFeedbackAction::abort) {
+    // Venting now would drop the fruit wherever the arm is: ease instead.
+    spdlog::warn("fruit {}: {} asks to abort while carrying ({}): easing instead of dropping it", carrying_->track_id,
+                 feedback_.name(), d.reason);
+    d.vent_s = kMaxReducePressureVentS;
+  }
+  ease(d, carrying_->track_id);
 }
 
 void PickExecutor::follow(const GraspPlan& plan, const PickStep& servo, double& valve_on_s, bool& aborted) {
@@ -265,14 +253,14 @@ bool PickExecutor::grasp(const GraspPlan& plan, const std::vector<PickStep>& ste
   }
   carrying_ = plan;
   carrying_valve_on_s_ = valve_on_s;
-  wait_done_carrying(send(lift->command), lift->what);
+  wait_done(send(lift->command), lift->what);
   return true;
 }
 
 void PickExecutor::place(const std::vector<PickStep>& steps) {
   for (const PickStep& step : steps) {
     switch (step.kind) {
-      case PickStepKind::move: wait_done_carrying(send(step.command), step.what); break;
+      case PickStepKind::move: wait_done(send(step.command), step.what); break;
       case PickStepKind::vent:
         valve_.vent();
         if (carrying_) {

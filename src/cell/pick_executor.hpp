@@ -58,16 +58,13 @@ class PickExecutor {
 
  private:
   std::int32_t send(const MotionCommand& command);
+  /// Waits for the robot to finish command `sequence`, logging a wait that runs
+  /// long; while a fruit is carried, the feedback stage may ease the grip meanwhile.
   void wait_done(std::int32_t sequence, const char* what);
-  /// Logs a wait that runs past kSlowWaitReportS, and again at each multiple.
-  struct SlowWait {
-    const char* what;
-    std::chrono::steady_clock::time_point started = std::chrono::steady_clock::now();
-    double next_report_s = 3.0;
-    void check(const Arm& arm, std::int32_t sequence);
-  };
-  /// wait_done while a fruit is carried: the feedback stage may still ease the grip.
-  void wait_done_carrying(std::int32_t sequence, const char* what);
+  void report_slow_wait(const char* what, std::int32_t sequence, double waited_s) const;
+  /// Polls the feedback stage for the carried fruit: an ease (or an abort, eased
+  /// instead of dropping the fruit) is one vent pulse.
+  void ease_while_carrying();
   /// One vent pulse, as long as the decision asks (bounded).
   void ease(const GraspFeedbackDecision& d, int track_id);
   void follow(const GraspPlan& plan, const PickStep& servo, double& valve_on_s, bool& aborted);
