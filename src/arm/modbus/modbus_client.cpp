@@ -237,7 +237,13 @@ modbus::UrRobotState read_ur_robot_state(ModbusClient& client) {
   const auto status = client.read_block<kUrStatusCount>(kUrStatusFirst);
   const auto joints = client.read_block<kUrJointBlockCount>(kUrJointAngleFirst);
   const auto tcp = client.read_block<kUrTcpPoseCount>(regs::kMbTcpPoseFirst);
+  return decode_ur_robot_state(status, joints, tcp);
+}
 
+modbus::UrRobotState decode_ur_robot_state(const std::array<std::uint16_t, modbus::kUrStatusCount>& status,
+                                           const std::array<std::uint16_t, modbus::kUrJointBlockCount>& joints,
+                                           const std::array<std::uint16_t, modbus::kUrTcpPoseCount>& tcp) {
+  using namespace modbus;
   auto at = [&](int reg) { return status[static_cast<std::size_t>(reg - kUrStatusFirst)]; };
   UrRobotState s;
   s.controller_version_major = at(kUrControllerVersionMajor);

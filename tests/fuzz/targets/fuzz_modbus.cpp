@@ -40,24 +40,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   std::array<std::uint16_t, 12> command{};
   take(status), take(joints), take(tcp), take(c), take(command);
 
-  // read_ur_robot_state (src/arm/modbus/modbus_client.cpp)
-  auto st_at = [&](int reg) { return status[static_cast<std::size_t>(reg - kUrStatusFirst)]; };
-  UrRobotState st;
-  st.controller_version_major = st_at(kUrControllerVersionMajor);
-  st.controller_version_minor = st_at(kUrControllerVersionMinor);
-  st.robot_mode = static_cast<UrRobotMode>(int16_from_register(st_at(kUrRobotMode)));
-  st.power_on = st_at(kUrIsPowerOnRobot) != 0;
-  st.protective_stopped = st_at(kUrIsProtectiveStopped) != 0;
-  st.emergency_stopped = st_at(kUrIsEmergencyStopped) != 0;
-  st.safety_signal_stop = st_at(kUrIsSafetySignalStop) != 0;
-  st.safety_mode = static_cast<UrSafetyMode>(int16_from_register(st_at(kUrSafetyMode)));
-  JointRegisters jr;
-  for (std::size_t i = 0; i < 6; ++i) {
-    jr.angle_mrad[i] = joints[i];
-    jr.revolutions[i] = joints[static_cast<std::size_t>(kUrJointRevolutionFirst - kUrJointAngleFirst) + i];
-  }
-  st.q_rad = joint_positions_from_registers(jr);
-  st.tcp_pose = tcp_pose_from_registers(tcp);
+  // read_ur_robot_state's decoding, the product's own function.
+  const UrRobotState st = softpick::decode_ur_robot_state(status, joints, tcp);
 
   // ModbusTransport::poll (src/arm/links/modbus_transport.cpp)
   ArmState s;

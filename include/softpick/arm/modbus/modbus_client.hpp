@@ -207,5 +207,10 @@ class ModbusClient {
 /// Reads UR's status block, joints and TCP pose (three requests) and decodes them.
 /// Throws as ModbusClient::read_registers.
 modbus::UrRobotState read_ur_robot_state(ModbusClient& client);
+/// The same from the three register blocks as read (status, joint angles and
+/// revolutions, TCP pose): pure, so the fuzz target decodes with this very code.
+modbus::UrRobotState decode_ur_robot_state(const std::array<std::uint16_t, modbus::kUrStatusCount>& status,
+                                           const std::array<std::uint16_t, modbus::kUrJointBlockCount>& joints,
+                                           const std::array<std::uint16_t, modbus::kUrTcpPoseCount>& tcp);
 
 }  // namespace softpick
