@@ -72,7 +72,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   // Joint angles as UR reports them: [0, 2π·1000] mrad within the turn.
   bool in_range = true;
-  for (auto a : jr.angle_mrad) in_range = in_range && a <= 6283;
+  for (std::size_t i = 0; i < 6; ++i) in_range = in_range && joints[i] <= 6283;  // the angle words
   if (in_range) {
     fz::guard([&] {
       const auto back = registers_from_joint_positions(s.q_rad);
