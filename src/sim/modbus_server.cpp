@@ -86,6 +86,7 @@ struct UrModbusServer::Impl {
 
   std::atomic<bool> stopping{false};
   std::atomic<Clock::rep> stall_until{0};
+  std::atomic<std::int64_t> word_gap_ns{-1};  // < 0: a write request lands whole
   std::atomic<std::uint64_t> answered{0};
   std::atomic<int> clients_open{0};
 
@@ -136,6 +137,9 @@ struct UrModbusServer::Impl {
     // more bytes than the frame holds: give it a zero-padded full-size buffer.
     std::array<std::uint8_t, MODBUS_TCP_MAX_ADU_LENGTH> query{};
     std::copy(request, request + length, query.begin());
+    const int header = modbus_get_header_length(ctx);
+    if (word_gap_ns.load() >= 0 && writes_only_general_purpose(query.data(), length, header))
+      apply_word_by_word(query.data(), length, header);
     int rc = 0;
     {
       std::lock_guard lock(mu);
@@ -149,6 +153,27 @@ struct UrModbusServer::Impl {
     const ssize_t n = rc <= 0 ? 0 : ::recv(reply_out, reply.data(), reply.size(), MSG_DONTWAIT);
     reply.resize(n > 0 ? static_cast<std::size_t>(n) : 0);
     return reply;
+  }
+
+  // A write-multiple request's words stored one at a time, ascending, with the
+  // register mutex released and a pause between them, so that the owner (the
+  // script's twin) can read a block half old and half new, as a controller
+  // whose Modbus server and program threads interleave may. The reply that
+  // follows stores the same words again, which changes nothing.
+  void apply_word_by_word(const std::uint8_t* req, int length, int header) {
+    if (length < header + 6 || req[header] != MODBUS_FC_WRITE_MULTIPLE_REGISTERS) return;
+    auto u16 = [&](int i) { return static_cast<std::uint16_t>((req[i] << 8) | req[i + 1]); };
+    const int first = u16(header + 1);
+    const int count = u16(header + 3);
+    if (length < header + 6 + 2 * count) return;  // malformed: libmodbus answers it
+    const auto gap = std::chrono::nanoseconds(word_gap_ns.load());
+    for (int i = 0; i < count; ++i) {
+      {
+        std::lock_guard lock(mu);
+        mapping->tab_registers[first + i] = u16(header + 6 + 2 * i);
+      }
+      if (i + 1 < count) std::this_thread::sleep_for(gap);
+    }
   }
 
   // Reads what the client sent and answers every whole request in it. False when
@@ -444,6 +469,10 @@ void UrModbusServer::drop_all_connections() {
 
 void UrModbusServer::stall_for(std::chrono::milliseconds duration) {
   impl_->stall_until.store((Clock::now() + duration).time_since_epoch().count());
+}
+
+void UrModbusServer::set_word_by_word_writes(std::optional<std::chrono::microseconds> gap) {
+  impl_->word_gap_ns.store(gap ? std::chrono::duration_cast<std::chrono::nanoseconds>(*gap).count() : -1);
 }
 
 int UrModbusServer::connection_count() const { return impl_->clients_open.load(); }

@@ -221,6 +221,9 @@ struct SimController::Impl final : RtdeDataSource {
     std::int32_t sequence = 0, heartbeat = 0, watchdog_ms = 0, valve = 0;
     UrPose target{};
     double speed = 0, acceleration = 0;
+    /// The block came from one write. Over Modbus, as the script's seqlock: the
+    /// generation even before the block was read and unchanged after it.
+    bool whole = true;
   };
   // A command acknowledged while the previous motion brakes to rest; it starts then.
   std::optional<CommandInputs> preempting;
@@ -238,8 +241,11 @@ struct SimController::Impl final : RtdeDataSource {
       c.acceleration = in_double[regs::kInAcceleration];
       return c;
     }
+    // Three reads, as the script's: the generation, the block, the generation.
+    const std::uint16_t generation = modbus->read_general_purpose(regs::kMbGeneration);
     const int first = regs::kMbCommandCode;
     const auto r = modbus->read_general_purpose(first, regs::kMbValve - first + 1);
+    c.whole = generation % 2 == 0 && modbus->read_general_purpose(regs::kMbGeneration) == generation;
     auto at = [&](int reg) { return r[static_cast<std::size_t>(reg - first)]; };
     c.code = static_cast<regs::CommandCode>(at(regs::kMbCommandCode));
     c.sequence = at(regs::kMbSequence);
@@ -430,6 +436,9 @@ struct SimController::Impl final : RtdeDataSource {
     }
     if (program_contract != regs::kContractVersion) return;  // cannot run another contract
     follow_valve_register(c.valve);
+    // A torn block (a write under way) is read again next cycle; the
+    // heartbeat and the valve are one word each and cannot tear.
+    if (!c.whole) return;
     // servo_linear tracks the pose registers, which the PC rewrites without a new sequence.
     if (servo) servo_target = c.target;
     if (c.sequence != last_sequence) {
@@ -764,6 +773,10 @@ void SimController::drop_connections() {
 void SimController::stall_for(double duration_s) {
   impl_->rtde->stall_for(duration_s);
   impl_->modbus->stall_for(std::chrono::milliseconds(static_cast<long>(duration_s * 1e3)));
+}
+
+void SimController::tear_modbus_writes(std::optional<std::chrono::microseconds> gap_between_words) {
+  impl_->modbus->set_word_by_word_writes(gap_between_words);
 }
 
 void SimController::refuse_next_recipe() { impl_->rtde->refuse_next_recipe(); }

@@ -106,6 +106,7 @@ Contract header_contract() {
       {"kMbAcceleration", kMbAcceleration, Kind::modbus_gp, 2},
       {"kMbWatchdogTimeoutMs", kMbWatchdogTimeoutMs, Kind::modbus_gp, 1},
       {"kMbValve", kMbValve, Kind::modbus_gp, 1},
+      {"kMbGeneration", kMbGeneration, Kind::modbus_gp, 1},
       {"kMbAckSequence", kMbAckSequence, Kind::modbus_gp, 1},
       {"kMbProgramState", kMbProgramState, Kind::modbus_gp, 1},
       {"kMbContractVersion", kMbContractVersion, Kind::modbus_gp, 1},

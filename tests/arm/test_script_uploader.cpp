@@ -122,7 +122,7 @@ TEST(ScriptUploader, ValveErrorsNameThePinAndTheLine) {
               render_script(firmware, ScriptLink::rtde, 250, "x", {ScriptValveOutput::standard, 8, true});
             }).find("outside the standard digital outputs 0..7"),
             std::string::npos);
-  const std::string base = "# softpick-contract: 4\n# softpick-link: rtde\n# softpick-watchdog-ms: 250\n";
+  const std::string base = "# softpick-contract: 5\n# softpick-link: rtde\n# softpick-watchdog-ms: 250\n";
   EXPECT_NE(input_error_of([&] { parse_script_header(base + "# softpick-valve: relay:3\n", "v.script"); })
                 .find("v.script:4: softpick-valve 'relay:3' is not none, standard:PIN or tool:PIN"),
             std::string::npos);

@@ -16,7 +16,7 @@ namespace softpick::regs {
 
 /// Bumped whenever the meaning of a register changes. The script reports it on
 /// kOutContractVersion and the controller refuses to drive a script with another.
-inline constexpr int kContractVersion = 4;
+inline constexpr int kContractVersion = 5;
 
 enum class CommandCode : std::int32_t {
   none = 0,
@@ -91,6 +91,11 @@ inline constexpr int kMbSpeed = 143;      ///< 143..144: int32 µm/s or µrad/s
 inline constexpr int kMbAcceleration = 145;  ///< 145..146: int32 µm/s² or µrad/s²
 inline constexpr int kMbWatchdogTimeoutMs = 147;  ///< 16-bit [ms], as kInWatchdogTimeoutMs
 inline constexpr int kMbValve = 148;  ///< as kInValve
+/// The command block's seqlock (16-bit, wraps): the PC makes it odd, writes
+/// 128..148, then makes it even. The script takes a block read only when the
+/// generation was even before it and is unchanged after it, so no read mixes
+/// two writes, whatever order the controller applies a request's words in.
+inline constexpr int kMbGeneration = 149;
 
 inline constexpr int kMbAckSequence = 160;
 inline constexpr int kMbProgramState = 161;

@@ -9,7 +9,8 @@
 //
 // One thread runs a select() loop over the listening socket, every client and a
 // wake-up pipe; the register image is shared with the owner under a mutex, so a
-// multi-register client write is seen by the owner all or nothing. The mutex is
+// multi-register client write is seen by the owner all or nothing (unless
+// set_word_by_word_writes asks for torn writes). The mutex is
 // never held across a socket operation, and no client can hold the loop: sockets
 // are non-blocking, each client's bytes are buffered until a whole request is in,
 // a request must be complete within request_timeout_s of its first byte (a client
@@ -19,6 +20,7 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -74,6 +76,11 @@ class UrModbusServer {
   /// For `duration` from now, requests are read and never answered, as from a
   /// hung controller; clients see their response timeout.
   void stall_for(std::chrono::milliseconds duration);
+  /// With a gap, each write-multiple request is stored one word at a time,
+  /// ascending, `gap` apart and visible to the owner in between (a torn write,
+  /// as on a controller that applies a request while its program reads);
+  /// nullopt (the default) stores each request whole.
+  void set_word_by_word_writes(std::optional<std::chrono::microseconds> gap);
 
   // ---- statistics ------------------------------------------------------------------
   int connection_count() const;

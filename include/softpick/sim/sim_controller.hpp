@@ -123,6 +123,9 @@ class SimController {
   void drop_connections();
   /// Sends nothing on RTDE and answers nothing on Modbus for duration_s.
   void stall_for(double duration_s);
+  /// Modbus write requests land one word at a time, gap_between_words apart
+  /// (UrModbusServer::set_word_by_word_writes); nullopt lands them whole.
+  void tear_modbus_writes(std::optional<std::chrono::microseconds> gap_between_words);
   /// The next RTDE recipe setup is refused (NOT_FOUND for every variable).
   void refuse_next_recipe();
   /// Stops the robot program (as pressing stop on the pendant).

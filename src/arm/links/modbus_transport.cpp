@@ -1,11 +1,14 @@
 // Arm transport over Modbus TCP: a poll thread reads UR's robot-state registers and
-// the program's contract registers; the command block is written in one request.
+// the program's contract registers; the command block is written under a
+// generation counter (a seqlock, regs::kMbGeneration) so that the script never
+// takes a block that mixes two writes.
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <mutex>
+#include <span>
 #include <thread>
 
 #include "softpick/arm/links.hpp"
@@ -28,9 +31,14 @@ class ModbusTransport final : public ArmTransport {
     ModbusClient client;
     client.connect(endpoint_.host, endpoint_.port, endpoint_.timeout_s);
     const auto st = read_ur_robot_state(client);
+    // Carry on from the register's generation, not from 0: a script read that
+    // began before this session's first write must not find the old even value
+    // again after it (ABA). An odd value left by a write cut short is rounded up.
+    const std::uint16_t generation = client.read_block<1>(regs::kMbGeneration)[0];
     {
       std::lock_guard io(io_mutex_);
       client_ = std::move(client);
+      generation_ = static_cast<std::uint16_t>(generation + (generation & 1u));
     }
     {
       std::lock_guard lock(state_mutex_);
@@ -86,12 +94,14 @@ class ModbusTransport final : public ArmTransport {
     return latest_;
   }
 
-  // Two requests, payload (pose, speed, acceleration, watchdog, valve) first, then code,
-  // sequence and heartbeat: the script reads the payload when it sees a new
-  // sequence, so the sequence must not land before the payload it announces.
+  // The whole block 128..148 (code, sequence, heartbeat, pose, speed,
+  // acceleration, watchdog, valve) in one request, under the generation.
   void write(const CommandBlock& b) override {
-    std::array<std::uint16_t, regs::kMbValve - regs::kMbPoseFirst + 1> r{};
-    auto at = [&](int reg) -> std::uint16_t& { return r[static_cast<std::size_t>(reg - regs::kMbPoseFirst)]; };
+    std::array<std::uint16_t, regs::kMbValve - regs::kMbCommandCode + 1> r{};
+    auto at = [&](int reg) -> std::uint16_t& { return r[static_cast<std::size_t>(reg - regs::kMbCommandCode)]; };
+    at(regs::kMbCommandCode) = static_cast<std::uint16_t>(b.code);
+    at(regs::kMbSequence) = static_cast<std::uint16_t>(b.sequence & 0xFFFF);
+    at(regs::kMbHeartbeat) = static_cast<std::uint16_t>(b.heartbeat & 0xFFFF);
     const auto pose = modbus::command_registers_from_pose(b.target);
     for (std::size_t i = 0; i < pose.size(); ++i) at(regs::kMbPoseFirst + static_cast<int>(i)) = pose[i];
     const auto speed = modbus::registers_from_int32(modbus::micro_from_value(b.speed, "speed"));
@@ -102,31 +112,31 @@ class ModbusTransport final : public ArmTransport {
     at(regs::kMbAcceleration + 1) = accel[1];
     at(regs::kMbWatchdogTimeoutMs) = static_cast<std::uint16_t>(std::clamp(b.watchdog_timeout_ms, 0, 65535));
     at(regs::kMbValve) = static_cast<std::uint16_t>(b.valve == 1 ? 1 : 0);
-    const std::array<std::uint16_t, regs::kMbHeartbeat - regs::kMbCommandCode + 1> head{
-        static_cast<std::uint16_t>(b.code), static_cast<std::uint16_t>(b.sequence & 0xFFFF),
-        static_cast<std::uint16_t>(b.heartbeat & 0xFFFF)};
-    static_assert(regs::kMbSequence == regs::kMbCommandCode + 1 && regs::kMbHeartbeat == regs::kMbCommandCode + 2);
-    static_assert(regs::kMbPoseFirst == regs::kMbHeartbeat + 1);
-    require_open();
-    std::lock_guard io(io_mutex_);
-    if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
-    client_.write_registers(regs::kMbPoseFirst, r);
-    client_.write_registers(regs::kMbCommandCode, head);
+    static_assert(regs::kMbGeneration == regs::kMbValve + 1, "the generation follows the block");
+    write_under_generation(regs::kMbCommandCode, r);
   }
 
-  // The pose registers alone, each int32 high word first (ascending registers in
-  // one request), which is what the script's hi-lo-hi read (mb_read_int32)
-  // assumes; a read it finds torn keeps the previous target for that cycle.
-  // Unchanged values are rewritten too: that is harmless to the reader.
+  // The pose registers alone (a servo target), under the generation.
   void write_target(const CommandBlock& b) override {
-    const auto pose = modbus::command_registers_from_pose(b.target);
-    require_open();
-    std::lock_guard io(io_mutex_);
-    if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
-    client_.write_registers(regs::kMbPoseFirst, pose);
+    write_under_generation(regs::kMbPoseFirst, modbus::command_registers_from_pose(b.target));
   }
 
  private:
+  // Three requests: the generation made odd, the words, the generation made
+  // even. A failure in between leaves it odd, so the script reads no block at
+  // all until the next whole write (it keeps its previous target meanwhile).
+  void write_under_generation(int first_register, std::span<const std::uint16_t> words) {
+    require_open();
+    std::lock_guard io(io_mutex_);
+    if (!client_.is_connected()) throw LinkError(describe() + ": not connected");
+    const std::array<std::uint16_t, 1> writing{static_cast<std::uint16_t>(generation_ + 1)};
+    const std::array<std::uint16_t, 1> written{static_cast<std::uint16_t>(generation_ + 2)};
+    client_.write_registers(regs::kMbGeneration, writing);
+    client_.write_registers(first_register, words);
+    client_.write_registers(regs::kMbGeneration, written);
+    generation_ = written[0];
+  }
+
   // A lost or closing link fails fast, before waiting for io_mutex_.
   void require_open() const {
     std::lock_guard lock(state_mutex_);
@@ -176,6 +186,7 @@ class ModbusTransport final : public ArmTransport {
   double poll_period_s_;
   ModbusClient client_;
   std::mutex io_mutex_;  // ModbusClient is single-threaded
+  std::uint16_t generation_ = 0;  // the last even generation written (under io_mutex_)
   mutable std::mutex state_mutex_;
   mutable std::condition_variable updated_;
   std::optional<ArmState> latest_;
