@@ -292,6 +292,7 @@ struct PickingCell::Impl {
   void refresh_summary() {
     stats.refresh(summary, Clock::now());
     if (pick_log) summary.pick_records_lost = static_cast<int>(pick_log->failed_records());
+    if (session) summary.session_frames_lost = static_cast<int>(session->frames_lost());
   }
 
   // ---- RECOVER ---------------------------------------------------------------------

@@ -3,6 +3,9 @@
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
+#include <cerrno>
+#include <cstring>
+
 #include "softpick/core/errors.hpp"
 
 namespace softpick {
@@ -22,8 +25,13 @@ SessionWriter::~SessionWriter() { close(); }
 void SessionWriter::submit(const FrameResult& result, std::uint64_t frame_index, const PlanContext& context) {
   {
     std::lock_guard lock(mutex_);
+    if (failed_) {
+      ++lost_;  // the files are broken: counted, never waited for
+      return;
+    }
     if (closing_) return;
     if (queue_.size() >= kMaxQueued) {
+      ++lost_;
       if (dropped_++ == 0)
         spdlog::error("recording: the disk does not keep up with plans into {}: frames dropped", folder_.string());
       return;
@@ -42,6 +50,7 @@ void SessionWriter::run() {
       if (queue_.empty() && closing_) return;
       batch.swap(queue_);
     }
+    const std::size_t batch_size = batch.size();
     for (const Item& it : batch) {
       plans_ << frame_result_json(it.result, it.index) << "\n";
       contexts_ << plan_context_csv_line(it.index, it.context) << "\n";
@@ -50,10 +59,16 @@ void SessionWriter::run() {
     plans_.flush();
     contexts_.flush();
     if (!plans_ || !contexts_) {
-      spdlog::error("recording: writing plans into {} failed; no more plans are recorded", folder_.string());
+      // The batch may be partly on disk; the frames of it are counted lost,
+      // as is every frame submitted from now on.
+      const int err = errno;
       std::lock_guard lock(mutex_);
-      closing_ = true;
+      lost_ += batch_size + queue_.size();
       queue_.clear();
+      failed_ = true;
+      spdlog::error("recording: writing plans into {} failed ({}); the plans of later frames are counted lost, not "
+                    "written",
+                    folder_.string(), err != 0 ? std::strerror(err) : "stream error");
       return;
     }
   }
@@ -66,12 +81,22 @@ void SessionWriter::close() noexcept {
   }
   wake_.notify_one();
   if (thread_.joinable()) thread_.join();
-  if (dropped_ > 0) spdlog::warn("recording: {} frames' plans were dropped (disk too slow)", dropped_);
+  std::lock_guard lock(mutex_);
+  if (lost_ > 0 && !reported_) {
+    reported_ = true;
+    spdlog::warn("recording: the plans of {} frames were not written into {} ({})", lost_, folder_.string(),
+                 failed_ ? "a write failed" : "the disk was too slow");
+  }
 }
 
 std::uint64_t SessionWriter::dropped() const {
   std::lock_guard lock(mutex_);
   return dropped_;
+}
+
+std::uint64_t SessionWriter::frames_lost() const {
+  std::lock_guard lock(mutex_);
+  return lost_;
 }
 
 }  // namespace softpick

@@ -235,6 +235,9 @@ int run_loop(const RunOptions& o) {
                                ? fmt::format(" — {} records could not be written (see the warnings)",
                                              summary.pick_records_lost)
                                : std::string());
+  if (summary.session_frames_lost > 0)
+    std::cout << fmt::format("  recording: the plans of {} frames could not be written (see the warnings)\n",
+                             summary.session_frames_lost);
   if (!o.report.empty()) {
     write_file_atomically(o.report, report_json(summary, score, config) + "\n");
     std::cout << fmt::format("  report {}\n", o.report);

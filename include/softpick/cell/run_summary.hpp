@@ -21,6 +21,7 @@ struct RunSummary {
   int recoveries = 0;
   int frames = 0, frames_stale = 0, frames_missing = 0, plans_rejected = 0;
   int pick_records_lost = 0;       ///< pick-log records that could not be written (disk full), each logged
+  int session_frames_lost = 0;     ///< frames of a --record session whose plans were not written (disk full or slow)
   std::string stop_reason;         ///< why the loop ended
   bool fault = false;              ///< ended in FAULT
 };

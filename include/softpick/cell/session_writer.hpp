@@ -10,7 +10,9 @@
 // disk. Lines are flushed after every batch, so a crash loses at most what was
 // still queued. close() (and the destructor) writes everything queued, then
 // joins. When the disk cannot keep up for kMaxQueued frames, frames are dropped,
-// counted and logged — never waited for.
+// counted and logged — never waited for. A failed write (a full disk) is logged
+// with its reason once; from then on every frame's plans are counted lost
+// (frames_lost(), which the run summary reports), and the loop goes on.
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
@@ -41,6 +43,8 @@ class SessionWriter {
   void close() noexcept;
   /// Frames dropped because the queue was full.
   std::uint64_t dropped() const;
+  /// Frames whose plans are not (or not surely) on disk: dropped, or lost to a failed write.
+  std::uint64_t frames_lost() const;
 
  private:
   struct Item {
@@ -56,7 +60,10 @@ class SessionWriter {
   std::condition_variable wake_;
   std::deque<Item> queue_;
   bool closing_ = false;
+  bool failed_ = false;    // a write failed: nothing more is written
+  bool reported_ = false;  // close() logged the loss
   std::uint64_t dropped_ = 0;
+  std::uint64_t lost_ = 0;
   std::thread thread_;
 };
 
