@@ -453,11 +453,6 @@ struct SimController::Impl final : RtdeDataSource {
     out_int[regs::kOutContractVersion] = program_running ? program_contract : 0;
     out_int[regs::kOutErrorCode] = static_cast<std::int32_t>(program_error);
     out_int[regs::kOutValveState] = static_cast<std::int32_t>(valve_state);
-    modbus->write_general_purpose(regs::kMbValveState, static_cast<std::uint16_t>(valve_state));
-    modbus->write_general_purpose(regs::kMbAckSequence, static_cast<std::uint16_t>(ack_sequence & 0xFFFF));
-    modbus->write_general_purpose(regs::kMbProgramState, static_cast<std::uint16_t>(program_state));
-    modbus->write_general_purpose(regs::kMbContractVersion, static_cast<std::uint16_t>(out_int[regs::kOutContractVersion]));
-    modbus->write_general_purpose(regs::kMbErrorCode, static_cast<std::uint16_t>(program_error));
     modbus::UrRobotState st;
     st.tcp_pose = ur_pose_from_isometry(flange);
     st.q_rad = q;
@@ -477,6 +472,16 @@ struct SimController::Impl final : RtdeDataSource {
     } catch (const Error& e) {
       spdlog::debug("sim: modbus state not encodable: {}", e.what());
     }
+    // Then the program's registers, as the script writes them: the ack last
+    // (error, then state, then ack), so a reader that sees the new ack sees its
+    // state and error; and after UR's safety registers above, so a reader that
+    // sees an error caused by a stop (contract first, then the robot state, as
+    // the PC polls) sees the stop too.
+    modbus->write_general_purpose(regs::kMbValveState, static_cast<std::uint16_t>(valve_state));
+    modbus->write_general_purpose(regs::kMbContractVersion, static_cast<std::uint16_t>(out_int[regs::kOutContractVersion]));
+    modbus->write_general_purpose(regs::kMbErrorCode, static_cast<std::uint16_t>(program_error));
+    modbus->write_general_purpose(regs::kMbProgramState, static_cast<std::uint16_t>(program_state));
+    modbus->write_general_purpose(regs::kMbAckSequence, static_cast<std::uint16_t>(ack_sequence & 0xFFFF));
   }
 
   /// The safety system stops the arm: it brakes within its stop distance (modelled

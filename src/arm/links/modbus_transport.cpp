@@ -151,8 +151,12 @@ class ModbusTransport final : public ArmTransport {
         ArmState s;
         {
           std::lock_guard io(io_mutex_);
-          const auto st = read_ur_robot_state(client_);
+          // The program's registers first, UR's robot state after: an error the
+          // program reports because of a protective stop is then never seen
+          // without the stop itself (the controller's safety registers change
+          // before the program can react), so send() cannot slip a command in.
           const auto c = client_.read_block<regs::kMbValveState - regs::kMbAckSequence + 1>(regs::kMbAckSequence);
+          const auto st = read_ur_robot_state(client_);
           s.tcp_pose = st.tcp_pose;
           s.q_rad = st.q_rad;
           s.robot_mode = static_cast<int>(st.robot_mode);
