@@ -50,8 +50,12 @@ foreach(part IN LISTS SOFTPICK_TEST_PARTS)
     add_dependencies(${target} softpick-sim)  # test_sim_cli.cpp runs the simulator binary
     target_compile_definitions(${target} PRIVATE SOFTPICK_SIM_CLI="$<TARGET_FILE:softpick-sim>")
   endif()
+  # Suites named Long* (the fault campaign, the soak) are one ctest test per
+  # binary, labelled "long", outside the default suite.
   gtest_discover_tests(${target} WORKING_DIRECTORY ${PROJECT_BINARY_DIR} DISCOVERY_TIMEOUT 60
-                       PROPERTIES TIMEOUT 300)
+                       TEST_FILTER "-Long*" PROPERTIES TIMEOUT 300)
+  add_test(NAME ${part}.long COMMAND ${target} --gtest_filter=Long* WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
+  set_tests_properties(${part}.long PROPERTIES LABELS long TIMEOUT 7200)
 endforeach()
 
 # The calibration wizard is driven through a real pseudo-terminal (forkpty, libutil).

@@ -225,6 +225,9 @@ PoseFile parse_pose_file(const std::string& text, const std::string& file) {
 }
 
 PoseFile load_pose_file(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw CalibrationError(path.string(), 0, "", "is a folder, not a pose file");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw CalibrationError(path.string(), 0, "", "cannot open the pose file");
   std::ostringstream s;

@@ -6,10 +6,16 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cstring>
 #include <ctime>
+#include <fstream>
+#include <set>
+#include <string_view>
 
 #include "softpick/core/atomic_file.hpp"
 #include "softpick/core/errors.hpp"
@@ -54,20 +60,193 @@ void write_plan(JsonWriter& w, const GraspPlan& p) {
   w.end_object();
 }
 
-std::string utc_now_iso8601() {
+/// The current UTC time as strftime `format`, then ".mmmZ".
+std::string utc_now(const char* format) {
   const auto now = std::chrono::system_clock::now();
   const std::time_t secs = std::chrono::system_clock::to_time_t(now);
   const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(now.time_since_epoch()).count() % 1000;
   std::tm tm{};
   gmtime_r(&secs, &tm);
   char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%S", &tm);
+  std::strftime(buf, sizeof buf, format, &tm);
   return fmt::format("{}.{:03d}Z", buf, static_cast<int>(ms));
+}
+
+std::string utc_now_iso8601() { return utc_now("%Y-%m-%dT%H:%M:%S"); }
+
+/// "<UTC yyyymmddThhmmss.mmmZ>-<pid>", and ".<k>" for the k-th log (k ≥ 2) one process opens.
+std::string make_run_id() {
+  static std::atomic<int> logs_opened{0};
+  const int k = logs_opened.fetch_add(1) + 1;
+  return fmt::format("{}-{}{}", utc_now("%Y%m%dT%H%M%S"), static_cast<long>(::getpid()),
+                     k > 1 ? fmt::format(".{}", k) : std::string());
+}
+
+/// What recovery needs of a line: whether it is one whole JSON object, and its
+/// top-level "id" and "outcome" strings. A scan, not a parse: a log holds many
+/// lines and only the few without an end are parsed in full.
+struct LineFields {
+  bool whole = false;
+  std::string id, outcome;
+};
+
+LineFields scan_line(std::string_view line) {
+  LineFields f;
+  while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t')) line.remove_suffix(1);
+  if (line.size() < 2 || line.front() != '{' || line.back() != '}') return f;
+  int depth = 0;
+  std::string key, text;
+  bool in_string = false, escaped = false, collecting = false, expect_value = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+        if (collecting) {
+          switch (c) {
+            case 'n': text += '\n'; break;
+            case 't': text += '\t'; break;
+            case 'r': text += '\r'; break;
+            case 'b': text += '\b'; break;
+            case 'f': text += '\f'; break;
+            case 'u': text += "\\u"; break;  // kept as written: ids and outcomes compared here are ASCII
+            default: text += c;
+          }
+        }
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+        if (collecting) {
+          collecting = false;
+          std::size_t j = i + 1;
+          while (j < line.size() && (line[j] == ' ' || line[j] == '\t')) ++j;
+          if (!expect_value && j < line.size() && line[j] == ':') {
+            key = text;
+            expect_value = true;
+          } else if (expect_value) {
+            if (key == "id") f.id = text;
+            if (key == "outcome") f.outcome = text;
+            expect_value = false;
+          }
+        }
+      } else if (collecting) {
+        text += c;
+      }
+      continue;
+    }
+    switch (c) {
+      case '"':
+        in_string = true;
+        collecting = depth == 1;
+        text.clear();
+        break;
+      case '{':
+      case '[':
+        ++depth;
+        if (depth == 2) expect_value = false;  // an object or array value at the top level
+        break;
+      case '}':
+      case ']':
+        if (--depth < 0) return f;
+        if (depth == 0 && i + 1 != line.size()) return f;  // something after the object
+        break;
+      case ',':
+        if (depth == 1) expect_value = false;
+        break;
+      default:
+        break;
+    }
+  }
+  f.whole = depth == 0 && !in_string;
+  if (!f.whole) f.id.clear(), f.outcome.clear();
+  return f;
+}
+
+/// The interrupted record of a started line: its id, fruit, pixel, estimate, start time.
+PickRecord interrupted_record(const std::string& id, const std::string& started_line) {
+  PickRecord rec;
+  rec.id = id;
+  rec.outcome = kInterruptedOutcome;
+  try {
+    const YAML::Node j = YAML::Load(started_line);  // JSON is YAML
+    if (j["robot_time_s"] && j["robot_time_s"].IsScalar()) rec.robot_time_s = j["robot_time_s"].as<double>();
+    if (j["fruit_id"] && j["fruit_id"].IsScalar()) rec.fruit_id = j["fruit_id"].as<int>();
+    if (j["pixel"] && j["pixel"].IsSequence() && j["pixel"].size() == 2)
+      rec.pixel = {j["pixel"][0].as<double>(), j["pixel"][1].as<double>()};
+    if (j["estimate_m"] && j["estimate_m"].IsSequence() && j["estimate_m"].size() == 3)
+      rec.estimate_m = {j["estimate_m"][0].as<double>(), j["estimate_m"][1].as<double>(),
+                        j["estimate_m"][2].as<double>()};
+  } catch (const std::exception& e) {
+    spdlog::warn("pick log: the started line of attempt {} does not parse ({}): its interrupted record carries "
+                 "only the id",
+                 id, e.what());
+  }
+  return rec;
 }
 
 }  // namespace
 
-PickLog::PickLog(const std::filesystem::path& path) : path_(path) {
+std::vector<InterruptedAttempt> recover_interrupted_attempts(const std::filesystem::path& folder, PickLog& into) {
+  namespace fs = std::filesystem;
+  std::vector<InterruptedAttempt> found;
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (fs::directory_iterator it(folder, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string name = it->path().filename().string();
+    if (name.rfind("picks-", 0) == 0 && name.size() > 12 && name.ends_with(".jsonl")) files.push_back(it->path());
+  }
+  if (ec && ec != std::errc::no_such_file_or_directory)
+    spdlog::warn("pick log recovery: cannot list '{}': {}", folder.string(), ec.message());
+  std::sort(files.begin(), files.end(), [](const fs::path& a, const fs::path& b) {
+    return a.filename().string() < b.filename().string();
+  });
+
+  const std::string own_prefix = into.run_id() + "-";
+  struct Started {
+    fs::path file;
+    std::string line;
+  };
+  std::vector<std::pair<std::string, Started>> started;  // in file, then line order
+  std::set<std::string> started_ids, ended_ids;
+  for (const auto& file : files) {
+    std::ifstream in(file, std::ios::binary);
+    if (!in) {
+      spdlog::warn("pick log recovery: cannot read '{}': {}", file.string(), std::strerror(errno));
+      continue;
+    }
+    std::string line;
+    for (std::size_t number = 1; std::getline(in, line); ++number) {
+      if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+      const LineFields f = scan_line(line);
+      if (!f.whole) {
+        spdlog::warn("pick log recovery: '{}' line {} is not a whole record (torn by a crash?): skipped",
+                     file.string(), number);
+        continue;
+      }
+      if (f.id.empty()) continue;  // a record from before attempt ids
+      if (f.outcome == "started") {
+        if (f.id.rfind(own_prefix, 0) == 0) continue;  // this run's own attempt, in progress
+        if (started_ids.insert(f.id).second) started.push_back({f.id, Started{file, line}});
+      } else if (f.outcome != "verified_missed") {
+        ended_ids.insert(f.id);
+      }
+    }
+  }
+
+  for (const auto& [id, s] : started) {
+    if (ended_ids.count(id)) continue;
+    InterruptedAttempt a{s.file, id, false};
+    a.written = into.append(interrupted_record(id, s.line));
+    spdlog::warn("pick log '{}': attempt {} started and has no end (the controller stopped during it): {} in '{}'",
+                 s.file.string(), id, a.written ? "recorded as interrupted" : "its interrupted record could NOT be written",
+                 into.path().string());
+    found.push_back(std::move(a));
+  }
+  return found;
+}
+
+PickLog::PickLog(const std::filesystem::path& path) : path_(path), run_id_(make_run_id()) {
   if (path.empty()) throw InputError("pick log path is empty");
   std::error_code ec;
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path(), ec);
@@ -84,6 +263,8 @@ PickLog::PickLog(const std::filesystem::path& path) : path_(path) {
 PickLog::~PickLog() {
   if (fd_ >= 0) ::close(fd_);
 }
+
+std::string PickLog::next_attempt_id() { return fmt::format("{}-{}", run_id_, attempts_.fetch_add(1) + 1); }
 
 bool PickLog::append(const PickRecord& record) {
   std::string line;
@@ -151,6 +332,7 @@ bool PickLog::append(const PickRecord& record) {
 std::string PickLog::to_json_line(const PickRecord& r) {
   JsonWriter w;
   w.begin_object();
+  w.field("id", r.id);
   w.field("robot_time_s", r.robot_time_s);
   w.field("wall_time", r.wall_time);
   w.field("fruit_id", r.fruit_id);

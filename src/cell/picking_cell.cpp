@@ -145,6 +145,9 @@ struct PickingCell::Impl {
   // The attempt in progress (for the pick log) and the one awaiting verification.
   std::optional<FrameResult> last_frame;
   std::optional<GraspPlan> pending_verification;
+  std::string pending_verification_id;  // the pick-log id of the attempt awaiting verification
+  std::string attempt_id;               // the attempt in progress ("" between attempts)
+  std::optional<GraspPlan> attempt_plan;  // its plan, for an end written by a fault
   std::map<std::string, double> state_s;    // per state, for the current attempt
   Clock::time_point state_entered = Clock::now();
   // The recovery attempt through the Dashboard server in flight (its own thread;
@@ -247,6 +250,7 @@ struct PickingCell::Impl {
       spdlog::warn("fruit {} is still there after the grasp: counted as missed", plan.track_id);
       if (pick_log) {
         PickRecord rec;
+        rec.id = pending_verification_id;  // the verdict carries the id of the attempt it judges
         rec.robot_time_s = r.robot_time_s;
         rec.fruit_id = plan.track_id;
         rec.estimate_m = track ? track->position_at(r.robot_time_s) : plan.fruit_at_plan_m;
@@ -269,17 +273,40 @@ struct PickingCell::Impl {
     }
   }
 
+  /// The write-ahead line of an attempt: "started", with its new id, synced before
+  /// the arm moves for it, so an attempt the controller is killed in is still known
+  /// (recover_interrupted_attempts() ends it on the next start). An attempt before
+  /// it that an escape (a fault, a recovery) cut short without an end gets one now.
+  void start_attempt(const GraspPlan& plan) {
+    // Every escape ends its attempt (end_attempt_on_fault); should one ever not,
+    // its end is written here rather than never.
+    if (attempt_plan) end_attempt_on_fault("cut short before its end was recorded");
+    attempt_plan = plan;
+    if (!pick_log) return;
+    attempt_id = pick_log->next_attempt_id();
+    log_pick(attempt_record(plan, "started"));
+  }
+
+  /// The record of the attempt in progress (its id), ending now with `outcome`.
+  PickRecord attempt_record(const GraspPlan& plan, std::string outcome) const {
+    PickRecord rec;
+    rec.id = attempt_id;
+    rec.robot_time_s = robot_now();
+    rec.fruit_id = plan.track_id;
+    if (const FruitTrack* track = pipeline->tracker().find(plan.track_id)) rec.pixel = track->last_pixel;
+    rec.estimate_m = plan.fruit_at_plan_m;
+    rec.plan = plan;
+    rec.outcome = std::move(outcome);
+    return rec;
+  }
+
   void finish_attempt(const GraspPlan& plan, const std::string& outcome) {
     state_s[to_string(sm().state())] += seconds_between(state_entered, Clock::now());
     state_entered = Clock::now();
-    PickRecord rec;
-    rec.robot_time_s = robot_now();
-    rec.fruit_id = plan.track_id;
-    const FruitTrack* track = pipeline->tracker().find(plan.track_id);
-    if (track) rec.pixel = track->last_pixel;
-    rec.estimate_m = plan.fruit_at_plan_m;
-    rec.plan = plan;
-    rec.outcome = outcome;
+    PickRecord rec = attempt_record(plan, outcome);
+    if (outcome == "placed") pending_verification_id = attempt_id;  // pending_verification is this plan
+    attempt_id.clear();
+    attempt_plan.reset();
     rec.state_s = state_s;
     rec.feedback = motion.feedback_events();
     if (stats.last_frame_to_command_ms() >= 0) rec.state_s["frame_to_command"] = stats.last_frame_to_command_ms() * 1e-3;
@@ -287,6 +314,19 @@ struct PickingCell::Impl {
     state_s.clear();
     refresh_summary();
     if (options.on_pick) options.on_pick(summary);
+  }
+
+  /// A fault (or an escape) ends the attempt in progress where it happened, with
+  /// its plan and the reason, so the pick log says what became of every attempt.
+  void end_attempt_on_fault(const std::string& reason) noexcept {
+    if (!attempt_plan) return;
+    try {
+      finish_attempt(*attempt_plan, "fault: " + reason);
+    } catch (const std::exception& e) {
+      spdlog::error("pick log: the attempt cut short by '{}' could not be recorded: {}", reason, e.what());
+    }
+    attempt_plan.reset();
+    attempt_id.clear();
   }
 
   void refresh_summary() {
@@ -497,7 +537,24 @@ struct PickingCell::Impl {
   }
 
   /// One pass DETECT → … → back to DETECT (or into RECOVER/FAULT via exceptions).
+  /// Every cycle starts with an arm that may move. While the cell only looks it
+  /// commands nothing, so nothing fails when the link drops and comes back
+  /// `connected` (not active), or when the robot stops: found here, either one
+  /// goes to RECOVER, which re-activates the arm or waits for the stop to clear.
+  /// (The fault campaign found a cell that kept planning, every grasp refused
+  /// with "arm is connected, not active", for as long as it ran.)
+  void require_arm_ready() {
+    const auto st = arm.state();
+    if (st && st->protective_stop)
+      throw CommandRejected(fmt::format("the robot reports {} (safety mode {})", safety_stop_name(st->safety_mode),
+                                        st->safety_mode));
+    if (arm.lifecycle() != Lifecycle::active)
+      throw LinkError(fmt::format("the arm is {}, not active{}", to_string(arm.lifecycle()),
+                                  arm.last_problem().empty() ? "" : " (" + arm.last_problem() + ")"));
+  }
+
   void cycle() {
+    require_arm_ready();
     // DETECT
     auto captured = capture();
     if (auto* f = std::get_if<Fault>(&captured)) {
@@ -557,6 +614,7 @@ struct PickingCell::Impl {
                                                                plan.belt_velocity_m_s.norm(),
                                                                plan.intercept_time_s - plan.plan_time_s)
                                                  : std::string()));
+    start_attempt(plan);  // the write-ahead line, before the arm moves for this plan
     bool lifted = false;
     try {
       lifted = motion.grasp(plan, steps.grasp, cap.frame.robot_time_s,
@@ -565,6 +623,8 @@ struct PickingCell::Impl {
       const auto s = arm.state();
       // A stopped or powered-off robot refuses everything: that is a recovery, not a bad target.
       if (s && (s->protective_stop || (s->robot_mode >= 0 && s->robot_mode != kRobotModeRunning))) throw;
+      // So does an arm whose link dropped (and came back `connected`) meanwhile.
+      if (arm.lifecycle() != Lifecycle::active) require_arm_ready();
       // The target was refused (workspace, unreachable): skip this fruit.
       valve.vent();
       finish_attempt(plan, fmt::format("refused: {}", e.what()));
@@ -610,6 +670,7 @@ struct PickingCell::Impl {
   RunSummary end_after_escape(const std::string& reason) noexcept {
     spdlog::error("cell loop: {}; entering the safe state", reason);
     enter_safe_state(reason);
+    end_attempt_on_fault(reason);
     summary.fault = true;
     summary.stop_reason = reason;
     try {
@@ -650,6 +711,7 @@ struct PickingCell::Impl {
       if (stopping()) {
         go(CellState::stopping, "operator stop");
         summary.stop_reason = "operator stop";
+        end_attempt_on_fault("operator stop");  // a stop mid-grasp ends that attempt here, not at the next start
         break;
       }
       if (limits_reached(limits, why)) {
@@ -687,6 +749,7 @@ struct PickingCell::Impl {
       }
       if (!fault) continue;
       enter_safe_state(fault->reason);
+      end_attempt_on_fault(fault->reason);
       pending_verification.reset();
       if (fault->kind == Fault::Kind::fatal || ++consecutive_recoveries > config.picking.max_recoveries) {
         const std::string reason = fault->kind == Fault::Kind::fatal

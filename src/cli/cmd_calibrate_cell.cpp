@@ -126,6 +126,10 @@ class CellCalibration {
       c.acceleration = 2.0 * o_.joint_speed_rad_s;
       for (int attempt = 1;; ++attempt) {
         try {
+          // A link that dropped while the wizard waited for a key (no command to
+          // fail) leaves the arm inactive: every pose would then be refused as
+          // "not active" and skipped. Re-activate first instead.
+          if (hw_->arm().lifecycle() != Lifecycle::active) reactivate();
           const std::int32_t seq = hw_->arm().commander().send(c);
           hw_->arm().commander().wait_until_done(seq, 30.0);
           return true;
@@ -145,14 +149,27 @@ class CellCalibration {
     return false;
   }
 
+  /// Waits for the link to come back and activates the arm, for up to 15 s: a
+  /// link that drops again during the activation (a loaded PC) is waited for
+  /// again rather than ending the wizard and the views captured so far.
   void reactivate() {
     Arm& arm = hw_->arm();
     const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(15);
-    while (arm.lifecycle() == Lifecycle::disconnected && std::chrono::steady_clock::now() < end)
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    if (arm.lifecycle() == Lifecycle::disconnected)
-      throw LinkError(fmt::format("{}: did not reconnect within 15 s: {}", arm.describe(), arm.last_problem()));
-    if (arm.lifecycle() != Lifecycle::active) arm.activate();
+    std::string last = arm.last_problem();
+    while (std::chrono::steady_clock::now() < end) {
+      if (arm.lifecycle() == Lifecycle::active) return;
+      if (arm.lifecycle() == Lifecycle::disconnected) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(50));
+        continue;
+      }
+      try {
+        arm.activate();
+      } catch (const LinkError& e) {
+        last = e.what();
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+    }
+    throw LinkError(fmt::format("{}: could not be re-activated within 15 s: {}", arm.describe(), last));
   }
 
   /// Grabs a frame after the arm settled and pairs it with the flange pose at its capture instant.

@@ -168,6 +168,12 @@ int run_loop(const RunOptions& o) {
   if (o.monitor) config.monitor.enabled = true;
   add_file_log(o.log_dir);
   const std::filesystem::path pick_log = std::filesystem::path(o.log_dir) / fmt::format("picks-{}.jsonl", timestamp_for_file());
+  {
+    // Attempts a killed controller left without an end (a "started" line only) are
+    // ended in the new log as interrupted, before this run logs anything.
+    PickLog log(pick_log);
+    recover_interrupted_attempts(o.log_dir, log);
+  }
 
   LinkOverrides overrides;
   if (o.link == "rtde") overrides.link = ArmLink::rtde;

@@ -40,6 +40,18 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForVersion& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
+    // CLI11 reports a word that is no command as "A subcommand is required":
+    // name the word, and the commands there are.
+    std::string names;
+    bool known = false;
+    for (const auto* sub : app.get_subcommands({})) {
+      names += (names.empty() ? "" : ", ") + sub->get_name();
+      known = known || (argc > 1 && sub->get_name() == argv[1]);
+    }
+    if (argc > 1 && argv[1][0] != '-' && !known) {
+      std::cerr << "softpick: unknown command '" << argv[1] << "' (commands: " << names << "; see softpick --help)\n";
+      return 2;
+    }
     app.exit(e);
     return 2;  // bad input, whatever CLI11's own code
   }

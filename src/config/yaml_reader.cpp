@@ -55,6 +55,11 @@ std::string range_text(double min, double max) {
 
 YamlMap YamlMap::load_file(const std::filesystem::path& path, YamlFileKind kind) {
   const std::string file = path.string();
+  // A folder opens as a stream on Linux and fails only when read, with the C++
+  // library's text and no file name: say what it is instead.
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec))
+    throw_error(kind, file, 0, "", "is a folder, not a YAML file");
   std::ifstream in(path);
   if (!in) throw_error(kind, file, 0, "", "cannot open file (does it exist and is it readable?)");
   YAML::Node root;

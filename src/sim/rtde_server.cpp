@@ -5,12 +5,10 @@
 #include <cerrno>
 #include <cstring>
 #include <chrono>
-#include <cmath>
 #include <condition_variable>
 #include <list>
-#include <map>
+#include <span>
 #include <mutex>
-#include <set>
 #include <thread>
 #include <unordered_map>
 #include <vector>
@@ -19,8 +17,8 @@
 #include <spdlog/spdlog.h>
 
 #include "softpick/net/socket.hpp"
-#include "softpick/arm/rtde/variables.hpp"
 #include "softpick/core/errors.hpp"
+#include "sim/rtde_session.hpp"
 
 namespace softpick::sim {
 
@@ -29,30 +27,9 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-constexpr const char* kSource = "softpick-sim RTDE";
-
 Clock::duration to_duration(double seconds) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::max(0.0, seconds)));
 }
-
-// v2 text fields are length-prefixed with a uint8.
-TextMessage clipped(TextMessage m) {
-  if (m.message.size() > 255) m.message.resize(255);
-  if (m.source.size() > 255) m.source.resize(255);
-  return m;
-}
-
-struct OutputRecipeState {
-  std::uint8_t id = 0;
-  std::vector<std::string> names;
-  std::vector<RtdeType> types;
-  double frequency_hz = 125.0;
-};
-
-struct InputRecipeState {
-  std::vector<std::string> names;
-  std::vector<RtdeType> types;
-};
 
 }  // namespace
 
@@ -107,7 +84,7 @@ struct RtdeServer::Impl {
   }
 
   // ---- one client ------------------------------------------------------------------
-  struct Session {
+  struct Session final : RtdeSessionHost {
     Impl& server;
     std::uint64_t id;
     net::TcpSocket socket;
@@ -125,10 +102,7 @@ struct RtdeServer::Impl {
     std::condition_variable state_cv;
     bool started = false;
     std::uint64_t generation = 0;  // bumped on start/pause/new output recipe: restart the schedule
-    std::optional<OutputRecipeState> output;
-    std::map<std::uint8_t, InputRecipeState> inputs;
-    int recipes_created = 0;
-    std::set<std::uint8_t> warned_unknown_ids;
+    std::optional<RtdeOutputRecipe> output;  // a copy of the handler's, for the streamer
 
     Session(Impl& s, std::uint64_t i, net::TcpSocket sock)
         : server(s), id(i), socket(std::move(sock)), peer(socket.peer()) {}
@@ -163,22 +137,19 @@ struct RtdeServer::Impl {
       if (streamer.joinable()) streamer.join();
     }
 
-    void send(const std::vector<std::uint8_t>& packet) {
-      std::lock_guard lock(send_mutex);
-      socket.send_all(packet, server.config.send_timeout_s);
-    }
-
-    void send_text(const TextMessage& m) { send(encode(clipped(m), protocol_version.load())); }
-
-    void warn_client(const std::string& text) {
-      server.log->warn("RTDE server → {}: {}", peer, text);
-      send_text({text, kSource, MessageLevel::warning});
-    }
+    // From any thread (broadcast_text_message): the protocol version is the
+    // handler's, mirrored in `protocol_version` by protocol_version_changed().
+    void send_text(const TextMessage& m) { send(encode_server_text(m, protocol_version.load())); }
 
     // ---- requests ------------------------------------------------------------------
+    // The bytes go to the handler (sim/rtde_session.hpp), which answers through
+    // the callbacks below.
     void read_loop() noexcept {
       try {
-        FrameSplitter splitter;
+        RtdeSession handler(*this, RtdeSessionConfig{server.config.max_protocol_version,
+                                                     server.config.controller_version,
+                                                     server.config.max_frequency_hz, server.config.v1_frequency_hz,
+                                                     peer, server.log});
         std::vector<std::uint8_t> buffer(65536);
         const auto idle_limit = to_duration(server.config.idle_timeout_s);
         auto last_received = Clock::now();
@@ -200,12 +171,11 @@ struct RtdeServer::Impl {
             break;
           }
           last_received = Clock::now();
-          splitter.feed(std::span(buffer.data(), *n));
-          while (auto frame = splitter.next()) handle(*frame);
+          handler.receive(std::span(buffer.data(), *n));
         }
       } catch (const ProtocolError& e) {
         try {
-          send_text({e.what(), kSource, MessageLevel::exception});
+          send_text({e.what(), kRtdeServerSource, MessageLevel::exception});
         } catch (...) {
         }
         end(fmt::format("protocol error: {}", e.what()), true);
@@ -218,188 +188,67 @@ struct RtdeServer::Impl {
       reader_exited = true;
     }
 
-    void handle(const Frame& f) {
-      switch (static_cast<PacketType>(f.type)) {
-        case PacketType::request_protocol_version: {
-          const auto req = decode_request_protocol_version(f.payload);
-          const bool ok = req.version >= 1 && req.version <= server.config.max_protocol_version;
-          if (ok) protocol_version = req.version;
-          send(encode(RequestProtocolVersionReply{ok}));
-          return;
-        }
-        case PacketType::get_urcontrol_version:
-          send(encode(server.config.controller_version));
-          return;
-        case PacketType::setup_outputs: setup_outputs(f); return;
-        case PacketType::setup_inputs: setup_inputs(f); return;
-        case PacketType::start: {
-          bool ok = false;
-          {
-            std::lock_guard lock(state_mutex);
-            ok = output.has_value() || !inputs.empty();
-          }
-          if (!ok) warn_client("START refused: no output or input recipe is set up");
-          // The reply goes out before the first data package, as a controller
-          // sends it: the streamer starts only after it.
-          send(encode(StartReply{ok}));
-          if (ok) {
-            {
-              std::lock_guard lock(state_mutex);
-              started = true;
-              streaming = true;
-              ++generation;
-            }
-            state_cv.notify_all();
-          }
-          return;
-        }
-        case PacketType::pause: {
-          {
-            std::lock_guard lock(state_mutex);
-            started = false;
-            streaming = false;
-            ++generation;
-          }
-          state_cv.notify_all();
-          send(encode(PauseReply{true}));
-          return;
-        }
-        case PacketType::data_package: on_input(f); return;
-        case PacketType::text_message: {
-          const auto m = decode_text_message(f.payload, protocol_version.load());
-          server.log->info("RTDE client {} [{}] {}: {}", peer, m.source, level_name(m.level), m.message);
-          return;
-        }
-      }
-      server.log->warn("RTDE server: {} sent {} ({} bytes), ignored", peer, packet_type_name(f.type),
-                       f.payload.size());
+    // ---- RtdeSessionHost ---------------------------------------------------------
+    void send(std::vector<std::uint8_t> packet) override {
+      std::lock_guard lock(send_mutex);
+      socket.send_all(packet, server.config.send_timeout_s);
     }
 
-    std::uint8_t allocate_recipe_id() {
-      // Ids 1..255 per client; 0 is the protocol's "failed".
-      if (recipes_created >= 255) return 0;
-      return static_cast<std::uint8_t>(++recipes_created);
-    }
-
-    void setup_outputs(const Frame& f) {
-      const int version = protocol_version.load();
-      const auto req = decode_setup_outputs_request(f.payload, version);
-      SetupReply reply;
-      std::vector<RtdeType> types;
-      bool ok = !req.names.empty();
-      for (const auto& name : req.names) {
-        if (auto t = output_type(name)) {
-          reply.types.emplace_back(type_name(*t));
-          types.push_back(*t);
-        } else {
-          reply.types.emplace_back(kNotFound);
-          ok = false;
-        }
-      }
-      double frequency_hz = version >= 2 ? req.frequency_hz : server.config.v1_frequency_hz;
-      if (!std::isfinite(frequency_hz) || frequency_hz <= 0.0) {
-        warn_client(fmt::format("output frequency {} Hz is not positive: setup refused", frequency_hz));
-        ok = false;
-      } else if (frequency_hz > server.config.max_frequency_hz) {
-        warn_client(fmt::format("output frequency {} Hz is above the {} Hz maximum: clamped", frequency_hz,
-                                server.config.max_frequency_hz));
-        frequency_hz = server.config.max_frequency_hz;
-      }
-      if (auto refusal = server.take_refusal()) {
-        ok = false;
-        if (*refusal == RecipeRefusal::not_found) std::fill(reply.types.begin(), reply.types.end(), kNotFound);
-      }
-      bool running = false;
+    void write_inputs(std::span<const std::string> names, std::span<const RtdeValue> values) override {
       {
-        std::lock_guard lock(state_mutex);
-        running = started;
-      }
-      if (ok && running) {
-        ok = false;
-        warn_client("output setup refused while synchronisation is running: pause first");
-      }
-      {
-        std::lock_guard lock(state_mutex);
-        reply.recipe_id = ok ? allocate_recipe_id() : 0;
-        if (reply.recipe_id != 0) {
-          output = OutputRecipeState{reply.recipe_id, req.names, types, frequency_hz};
-          ++generation;
-        }
-      }
-      state_cv.notify_all();
-      send(encode(reply, PacketType::setup_outputs, version >= 2));
-    }
-
-    void setup_inputs(const Frame& f) {
-      const auto req = decode_setup_inputs_request(f.payload);
-      SetupReply reply;
-      std::vector<RtdeType> types;
-      bool ok = !req.names.empty();
-      const auto refusal = server.take_refusal();
-      {
-        std::lock_guard lock(server.inputs_mutex);
-        for (const auto& name : req.names) {
-          const auto t = input_type(name);
-          const auto owner = server.input_owner.find(name);
-          if (!t || (refusal && *refusal == RecipeRefusal::not_found)) {
-            reply.types.emplace_back(kNotFound);
-            ok = false;
-          } else if (owner != server.input_owner.end() && owner->second != id) {
-            reply.types.emplace_back(kInUse);
-            ok = false;
-          } else {
-            reply.types.emplace_back(type_name(*t));
-            types.push_back(*t);
+        std::lock_guard lock(server.source_mutex);
+        for (std::size_t i = 0; i < values.size(); ++i) {
+          try {
+            server.source.write(names[i], values[i]);
+          } catch (const std::exception& e) {
+            server.log->error("RTDE server: data source rejected {} = {} from {}: {}", names[i],
+                              to_string(values[i]), peer, e.what());
           }
-        }
-        if (refusal) ok = false;
-        if (ok) {
-          std::lock_guard state(state_mutex);
-          reply.recipe_id = allocate_recipe_id();
-          if (reply.recipe_id != 0) {
-            for (const auto& name : req.names) server.input_owner[name] = id;
-            inputs[reply.recipe_id] = InputRecipeState{req.names, types};
-          }
-        }
-      }
-      send(encode(reply, PacketType::setup_inputs, true));
-    }
-
-    void on_input(const Frame& f) {
-      const std::uint8_t recipe_id = peek_recipe_id(f.payload);
-      InputRecipeState recipe;
-      bool known = false;
-      bool first_unknown = false;
-      {
-        std::lock_guard lock(state_mutex);
-        const auto it = inputs.find(recipe_id);
-        known = it != inputs.end();
-        if (known) {
-          recipe = it->second;
-        } else {
-          first_unknown = warned_unknown_ids.insert(recipe_id).second;
-        }
-      }
-      if (!known) {
-        // Once per id: a client streaming at 500 Hz would otherwise flood its own link.
-        if (first_unknown) warn_client(fmt::format("data package for unknown input recipe {} ignored", recipe_id));
-        return;
-      }
-      const DataPackage pkg = decode_data_package(f.payload, recipe.types, true);
-      std::lock_guard lock(server.source_mutex);
-      for (std::size_t i = 0; i < pkg.values.size(); ++i) {
-        try {
-          server.source.write(recipe.names[i], pkg.values[i]);
-        } catch (const std::exception& e) {
-          server.log->error("RTDE server: data source rejected {} = {} from {}: {}", recipe.names[i],
-                            to_string(pkg.values[i]), peer, e.what());
         }
       }
       server.received.fetch_add(1);
     }
 
+    std::vector<bool> claim_inputs(std::span<const std::string> names, bool claim) override {
+      std::vector<bool> in_use(names.size(), false);
+      std::lock_guard lock(server.inputs_mutex);
+      bool any = false;
+      for (std::size_t i = 0; i < names.size(); ++i) {
+        const auto owner = server.input_owner.find(names[i]);
+        in_use[i] = owner != server.input_owner.end() && owner->second != id;
+        any = any || in_use[i];
+      }
+      if (claim && !any) {
+        for (const auto& name : names) server.input_owner[name] = id;
+      }
+      return in_use;
+    }
+
+    std::optional<RecipeRefusal> take_refusal() override { return server.take_refusal(); }
+
+    void protocol_version_changed(int version) override { protocol_version = version; }
+
+    void output_recipe_changed(const RtdeOutputRecipe& recipe) override {
+      {
+        std::lock_guard lock(state_mutex);
+        output = recipe;
+        ++generation;
+      }
+      state_cv.notify_all();
+    }
+
+    void streaming_changed(bool on) override {
+      {
+        std::lock_guard lock(state_mutex);
+        started = on;
+        streaming = on;
+        ++generation;
+      }
+      state_cv.notify_all();
+    }
+
     // ---- streaming ---------------------------------------------------------------
-    std::vector<std::uint8_t> build_package(const OutputRecipeState& r, int version) {
+    std::vector<std::uint8_t> build_package(const RtdeOutputRecipe& r, int version) {
       DataPackage pkg;
       pkg.recipe_id = r.id;
       pkg.values.reserve(r.names.size());
@@ -421,7 +270,7 @@ struct RtdeServer::Impl {
         while (!done.load()) {
           state_cv.wait(lock, [&] { return done.load() || (started && output.has_value()); });
           if (done.load()) break;
-          const OutputRecipeState recipe = *output;
+          const RtdeOutputRecipe recipe = *output;
           const std::uint64_t gen = generation;
           const auto period = to_duration(1.0 / recipe.frequency_hz);
           auto t0 = Clock::now();
@@ -439,8 +288,7 @@ struct RtdeServer::Impl {
             const auto now = Clock::now();
             if (!server.stalled(now)) {
               lock.unlock();
-              const auto packet = build_package(recipe, protocol_version.load());
-              send(packet);
+              send(build_package(recipe, protocol_version.load()));
               server.sent.fetch_add(1);
               lock.lock();
             }
@@ -456,7 +304,7 @@ struct RtdeServer::Impl {
         end(e.what());
       } catch (const std::exception& e) {
         try {
-          send_text({e.what(), kSource, MessageLevel::exception});
+          send_text({e.what(), kRtdeServerSource, MessageLevel::exception});
         } catch (...) {
         }
         server.log->error("RTDE server: {}: {}", peer, e.what());

@@ -1,5 +1,6 @@
 #include "softpick/sim/sim_controller.hpp"
 
+#include <algorithm>
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
@@ -147,6 +148,7 @@ struct SimController::Impl final : RtdeDataSource {
   // re-read at every control step. Locked after `mutex` when both are held.
   SimRobotSafety safety;
   bool halted = false;
+  double last_at_rest_s = 0;  // the last step that ended with every joint still
   std::deque<std::pair<double, Eigen::Isometry3d>> history;
   // Registers (RTDE external-client range and below)
   std::array<std::int32_t, kRegisters> in_int{};
@@ -542,6 +544,7 @@ struct SimController::Impl final : RtdeDataSource {
     s.q_rad = q;
     s.linear_velocity_m_s = v_lin;
     s.moving = motion != nullptr || servo.has_value();
+    s.last_at_rest_robot_time_s = last_at_rest_s;
     s.protective_stop = halted;
     s.program_running = program_running;
     s.program_state = static_cast<int>(program_state);
@@ -564,6 +567,7 @@ struct SimController::Impl final : RtdeDataSource {
       {
         std::lock_guard lock(mutex);
         step(dt);
+        if (std::all_of(qd.begin(), qd.end(), [](double v) { return v == 0.0; })) last_at_rest_s = t_s;
         step_nominal = next;
         last_cycle_ns.store(next.time_since_epoch().count());
         snap = snapshot_locked();
@@ -576,6 +580,11 @@ struct SimController::Impl final : RtdeDataSource {
   }
 
   void start_program(const ScriptHeader& h) {
+    // A new program replaces the running one, and with it whatever motion the
+    // old one was executing: on the controller the old program's motion is
+    // aborted and the arm brakes. (A motion outliving its program kept the arm
+    // descending through a reconnect in the fault campaign.)
+    if (motion || servo) brake(options.max_linear_accel_m_s2);
     program_running = true;
     program_link = h.link;
     program_contract = h.contract_version;

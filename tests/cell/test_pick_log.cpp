@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cctype>
 #include <fstream>
 #include <map>
@@ -186,6 +188,7 @@ GraspPlan sample_plan() {
 
 PickRecord sample_record(int id, const std::string& outcome) {
   PickRecord r;
+  r.id = "20260102T030405.678Z-4242-" + std::to_string(id);
   r.robot_time_s = 14.125;
   r.wall_time = "2026-01-02T03:04:05.678Z";
   r.fruit_id = id;
@@ -202,6 +205,8 @@ TEST(PickLog, LineIsJsonWithTheRecordsValues) {
   EXPECT_EQ(line.find('\n'), std::string::npos);
   const Json j = parse(line);
   ASSERT_EQ(j.kind, Json::object);
+  EXPECT_EQ(line.rfind("{\"id\":\"20260102T030405.678Z-4242-7\",", 0), 0u) << "the id is the first key: " << line;
+  EXPECT_EQ(j["id"].s, "20260102T030405.678Z-4242-7");
   EXPECT_DOUBLE_EQ(j["robot_time_s"].n, 14.125);
   EXPECT_EQ(j["wall_time"].s, "2026-01-02T03:04:05.678Z");
   EXPECT_EQ(j["fruit_id"].n, 7);
@@ -270,6 +275,23 @@ TEST(PickLog, AppendsAcrossReopenAndCreatesFolder) {
   ASSERT_EQ(stamp.size(), 24u) << stamp;  // YYYY-MM-DDTHH:MM:SS.mmmZ
   EXPECT_EQ(stamp[10], 'T');
   EXPECT_EQ(stamp.back(), 'Z');
+}
+
+TEST(PickLog, AttemptIdsAreTheRunIdAndACount) {
+  testing::TempDir dir;
+  PickLog log(dir / "picks.jsonl");
+  // "<UTC yyyymmddThhmmss.mmmZ>-<pid>[.k]"
+  const std::string run = log.run_id();
+  ASSERT_GE(run.size(), 21u) << run;
+  EXPECT_EQ(run[8], 'T') << run;
+  EXPECT_EQ(run.substr(19, 2), "Z-") << run;
+  EXPECT_EQ(run.substr(21, std::to_string(::getpid()).size()), std::to_string(::getpid())) << run;
+  EXPECT_EQ(log.next_attempt_id(), run + "-1");
+  EXPECT_EQ(log.next_attempt_id(), run + "-2");
+  PickRecord r = sample_record(1, "started");
+  r.id = log.next_attempt_id();
+  log.append(r);
+  EXPECT_EQ(parse(read_lines(log.path()).at(0))["id"].s, run + "-3");
 }
 
 TEST(PickLog, UnopenablePathThrowsNamingIt) {

@@ -51,7 +51,13 @@ TEST(CliRun, PicksOnTheSimulatedCellAndWritesTheReport) {
   const auto logs = pick_logs(tmp / "logs");
   ASSERT_EQ(logs.size(), 1u);
   const std::string lines = read_all(logs[0]);
-  EXPECT_EQ(count_lines(lines), 2) << lines;
+  // Per attempt a write-ahead "started" line, then its end.
+  EXPECT_EQ(count_lines(lines), 4) << lines;
+  std::size_t started = 0;
+  for (auto at = lines.find("\"outcome\":\"started\""); at != std::string::npos;
+       at = lines.find("\"outcome\":\"started\"", at + 1))
+    ++started;
+  EXPECT_EQ(started, 2u) << lines;
   EXPECT_NE(lines.find("\"outcome\":\"placed\""), std::string::npos) << lines;
   EXPECT_TRUE(std::filesystem::exists(tmp / "logs" / "softpick.log"));
 }

@@ -15,6 +15,7 @@
 #include <regex>
 
 #include "support/run_command.hpp"
+#include "support/sim_external.hpp"
 #include "support/sim_process.hpp"
 #include "support/temp_dir.hpp"
 
@@ -28,55 +29,10 @@ using testing::run_command;
 using testing::SimProcess;
 using testing::TempDir;
 
-std::string read_text(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  return {std::istreambuf_iterator<char>(in), {}};
-}
-
-struct SimPorts {
-  int rtde = 0, modbus = 0, program = 0, dashboard = 0;
-  std::string camera_url;
-};
-
-/// Waits for softpick-sim's service lines.
-SimPorts read_ports(SimProcess& sim) {
-  SimPorts p;
-  auto port_of = [&](const std::string& name) {
-    const auto m = sim.wait_for(std::regex(name + R"( 127\.0\.0\.1:([1-9][0-9]*)\n)"), 60.0);
-    return m.empty() ? 0 : std::stoi(m[1]);
-  };
-  p.rtde = port_of("rtde");
-  p.modbus = port_of("modbus");
-  p.program = port_of("program");
-  p.dashboard = port_of("dashboard");
-  const auto m = sim.wait_for(std::regex(R"(camera (http://127\.0\.0\.1:[1-9][0-9]*/stream\.mjpg)\n)"), 60.0);
-  if (!m.empty()) p.camera_url = m[1];
-  return p;
-}
-
-/// config/sim-external.yaml pointed at the sim's ephemeral ports, its relative
-/// paths made absolute, the latency file `latency_file`.
-std::filesystem::path external_config(const TempDir& tmp, const SimPorts& p, const std::filesystem::path& latency_file) {
-  std::string yaml = read_text(testing::source_dir() / "config/sim-external.yaml");
-  const std::string src = testing::source_dir().string();
-  // The first "  key: value" line's value becomes `value` (its comment stays).
-  auto set = [&](const std::string& key, const std::string& value) {
-    const std::string head = "\n  " + key + ": ";
-    const auto at = yaml.find(head);
-    ASSERT_NE(at, std::string::npos) << key;
-    const auto from = at + head.size();
-    const auto to = yaml.find_first_of(" \n", from);
-    yaml.replace(from, to - from, value);
-  };
-  set("rtde_port", std::to_string(p.rtde));
-  set("modbus_port", std::to_string(p.modbus));
-  set("script_port", std::to_string(p.program));
-  set("dashboard_port", std::to_string(p.dashboard));
-  set("device", p.camera_url);
-  set("latency_file", latency_file.string());
-  yaml = std::regex_replace(yaml, std::regex("\\.\\./(calib|firmware)/"), src + "/$1/");
-  return tmp.write("sim-external.yaml", yaml);
-}
+using testing::read_sim_ports;
+using testing::read_text_file;
+using testing::SimPorts;
+using testing::sim_external_config;
 
 struct Outcome {
   int fruit_seen = 0, picked = 0;
@@ -120,11 +76,11 @@ TEST(SimExternal, PicksTheTableOverRtdeWithTheCameraLatencyMeasured) {
   TempDir tmp;
   const auto score = tmp / "score.json";
   SimProcess sim(sim_args(score, {"--seed", "2", "--camera-latency-ms", "40"}), tmp / "sim.err");
-  const SimPorts ports = read_ports(sim);
+  const SimPorts ports = read_sim_ports(sim);
   ASSERT_GT(ports.rtde, 0) << sim.out();
   ASSERT_FALSE(ports.camera_url.empty()) << sim.out();
   const auto latency = tmp.write("calib/latency.yaml", "latency_s: 0.0\n");
-  const auto config = external_config(tmp, ports, latency);
+  const auto config = sim_external_config(tmp, ports, latency);
 
   const auto cal = run_command({SOFTPICK_CLI, "calibrate", "latency", "--config", config.string(), "--out",
                                 latency.string(), "--cycles", "3"},
@@ -149,9 +105,9 @@ TEST(SimExternal, PicksTheTableOverModbus) {
   TempDir tmp;
   const auto score = tmp / "score.json";
   SimProcess sim(sim_args(score, {"--seed", "5"}), tmp / "sim.err");
-  const SimPorts ports = read_ports(sim);
+  const SimPorts ports = read_sim_ports(sim);
   ASSERT_GT(ports.modbus, 0) << sim.out();
-  const auto config = external_config(tmp, ports, testing::source_dir() / "calib/sim_external_latency.yaml");
+  const auto config = sim_external_config(tmp, ports, testing::source_dir() / "calib/sim_external_latency.yaml");
   const auto run = run_command({SOFTPICK_CLI, "run", "--config", config.string(), "--link", "modbus", "--picks", "8",
                                 "--duration", "150", "--log-dir", (tmp / "logs").string()},
                                240);

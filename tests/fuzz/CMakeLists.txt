@@ -14,8 +14,8 @@
 #   rtde_client   controller -> client packets: framing, version replies, controller
 #                 version, text messages (v1/v2), setup replies, data packages against
 #                 the recipe the packets set up (arm/rtde/protocol.cpp, variables.cpp)
-#   rtde_server   client -> controller requests as the simulated controller handles them
-#                 (sim/rtde_server.cpp's session logic over the same decoders)
+#   rtde_server   client -> controller requests through the simulated controller's own
+#                 request handling (sim/rtde_session.cpp, which rtde_server.cpp's sessions run)
 #   modbus        UR robot-state and contract registers -> ArmState (arm/modbus)
 #   cell_config   the cell config YAML (config/cell_config.cpp, yaml_reader.cpp)
 #   calibration   intrinsics (OpenCV / ROS), hand-eye, stereo and hand-stereo files
@@ -61,6 +61,10 @@ endfunction()
 
 softpick_fuzz_target(rtde_client LIBS softpick::arm)
 softpick_fuzz_target(rtde_server LIBS softpick::arm)
+# The handler is compiled into the target rather than linking softpick::sim: it
+# needs only the arm part, and the whole simulator (renderer, camera, ...) would be
+# instrumented and built here for one file.
+target_sources(fuzz_rtde_server PRIVATE ${PROJECT_SOURCE_DIR}/src/sim/rtde_session.cpp)
 softpick_fuzz_target(modbus LIBS softpick::arm)
 softpick_fuzz_target(cell_config LIBS softpick::config)
 softpick_fuzz_target(calibration LIBS softpick::calib)

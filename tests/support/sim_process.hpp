@@ -75,8 +75,18 @@ class SimProcess {
     }
     return {};
   }
+  /// Whether the process is still running (reaps it, keeping its exit code, if not).
+  bool running() {
+    if (exit_code_ >= 0) return false;
+    int status = 0;
+    if (::waitpid(pid_, &status, WNOHANG) != pid_) return true;
+    exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    if (reader_.joinable()) reader_.join();
+    return false;
+  }
   /// Sends `sig` and waits for the exit code (-1 if it does not exit in time).
   int stop(int sig, double timeout_s) {
+    if (exit_code_ >= 0) return exit_code_;  // already reaped by running()
     ::kill(pid_, sig);
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(timeout_s));
     while (std::chrono::steady_clock::now() < deadline) {

@@ -65,6 +65,10 @@ struct SimArmSnapshot {
   JointVector q_rad{};
   Eigen::Vector3d linear_velocity_m_s = Eigen::Vector3d::Zero();
   bool moving = false;
+  /// The robot time of the last control step that ended with every joint still
+  /// (a brake that hands over to the next motion rests for one step: a sampler
+  /// of `moving` can miss it, this cannot).
+  double last_at_rest_robot_time_s = 0;
   /// The arm is halted by the safety model: a protective stop or any other stop,
   /// or the robot not RUNNING (SimController::safety()).
   bool protective_stop = false;
