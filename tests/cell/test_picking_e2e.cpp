@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "picking_rig.hpp"
-#include "support/sanitized_build.hpp"
 
 namespace softpick {
 namespace {
@@ -64,7 +63,6 @@ TableOutcome clear_table(std::uint32_t seed, const std::function<void(CellConfig
 // Every table must be cleared, and the localisation error's p95 over all grasps
 // must stay within 2 mm.
 TEST(StaticTable, ClearsSevenTablesWithinTwoMillimetresP95) {
-  SOFTPICK_SKIP_FIGURE_UNDER_SANITIZER();
   std::vector<TableOutcome> outcomes(7);
   auto run_seeds = [&](std::vector<std::uint32_t> seeds) {
     for (std::uint32_t s : seeds) outcomes[s - 1] = clear_table(s);
@@ -121,7 +119,6 @@ TEST(StaticTable, ClearsTheTableWithTheValveOnTheRobotsToolOutput) {
 // the arm link broken at the time); the diffuse table runs the same risk. A drop
 // counts against the light unless a recovery accounts for it.
 TEST(HardLight, ClearsTheTableAsUnderDiffuseLight) {
-  SOFTPICK_SKIP_FIGURE_UNDER_SANITIZER();
   auto scene = [](const char* file) {
     return [file](CellConfig& c) { c.sim.scene_file = testing::source_path(std::string("config/scenes/") + file); };
   };
@@ -194,7 +191,6 @@ BeltRun run_belt(const std::string& scene, std::uint32_t seed, double duration_s
 /// run settles, and a figure holds over seeds, not on one.
 void judge_belt(const std::string& scene, const std::vector<std::uint32_t>& seeds, double duration_s,
                 double min_rate) {
-  SOFTPICK_SKIP_FIGURE_UNDER_SANITIZER();
   std::vector<BeltRun> runs(seeds.size());
   std::vector<std::thread> threads;
   for (std::size_t i = 0; i < seeds.size(); ++i)

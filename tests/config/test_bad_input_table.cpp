@@ -12,33 +12,18 @@
 
 #include "softpick/config/cell_config.hpp"
 #include "softpick/core/errors.hpp"
+#include "support/sim_config_text.hpp"
 #include "support/temp_dir.hpp"
 
 namespace softpick {
 namespace {
+
+using testing::line_containing;
+using testing::sim_with;
+using testing::sim_yaml;
 using ::testing::HasSubstr;
 using testing::source_dir;
 using testing::TempDir;
-
-std::string sim_yaml() {
-  std::ifstream in(source_dir() / "config" / "sim.yaml");
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
-// The shipped sim config with the first `from` replaced by `to`.
-std::string sim_with(const std::string& from, const std::string& to) {
-  std::string s = sim_yaml();
-  const auto pos = s.find(from);
-  EXPECT_NE(pos, std::string::npos) << "fixture text not in config/sim.yaml: " << from;
-  if (pos != std::string::npos) s.replace(pos, from.size(), to);
-  return s;
-}
-
-int line_containing(const std::string& text, const std::string& needle) {
-  const auto pos = text.find(needle);
-  if (pos == std::string::npos) return 0;
-  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(pos), '\n'));
-}
 
 /// The ConfigError loading `path` throws (fails the test when it throws none).
 ConfigError error_loading(const std::filesystem::path& path) {

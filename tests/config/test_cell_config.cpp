@@ -5,6 +5,7 @@
 
 #include "softpick/config/cell_config.hpp"
 #include "softpick/core/errors.hpp"
+#include "support/sim_config_text.hpp"
 #include "support/temp_dir.hpp"
 
 using ::testing::HasSubstr;
@@ -15,10 +16,9 @@ using softpick::testing::TempDir;
 
 namespace {
 
-std::string sim_yaml() {
-  std::ifstream in(source_dir() / "config" / "sim.yaml");
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
+using softpick::testing::line_containing;
+using softpick::testing::sim_with;
+using softpick::testing::sim_yaml;
 
 // The shipped sim config without its (last) monitor: section, for tests that write their own.
 std::string sim_without_monitor() {
@@ -27,23 +27,6 @@ std::string sim_without_monitor() {
   EXPECT_NE(at, std::string::npos) << "config/sim.yaml has no monitor: section";
   if (at != std::string::npos) s.erase(at + 1);
   return s;
-}
-
-// Replaces the first occurrence of `from` in the shipped sim config.
-std::string sim_with(const std::string& from, const std::string& to) {
-  std::string s = sim_yaml();
-  const auto pos = s.find(from);
-  EXPECT_NE(pos, std::string::npos) << "fixture text not in config/sim.yaml: " << from;
-  if (pos != std::string::npos) s.replace(pos, from.size(), to);
-  return s;
-}
-
-int line_containing(const std::string& text, const std::string& needle) {
-  std::istringstream in(text);
-  std::string line;
-  for (int n = 1; std::getline(in, line); ++n)
-    if (line.find(needle) != std::string::npos) return n;
-  return 0;
 }
 
 }  // namespace
